@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# Set up, then run the whole test suite (pytest), the linter (ruff) and the type checker (mypy).
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+bash "$root/scripts/setup.sh"
+cd "$root"
+"$root/.venv/bin/ruff" check src tests benchmarks
+"$root/.venv/bin/mypy"
+exec "$root/.venv/bin/python" -m pytest "$@"

@@ -1,0 +1,100 @@
+"""The protocol every controller shares, and the registry the baselines plug into.
+
+A controller is reset once with the measured state at the start, then asked for a torque at each control step:
+
+>>> controller.reset(t0, q0, v0)          # doctest: +SKIP
+>>> command = controller.compute(t, q, v)  # doctest: +SKIP
+>>> command.tau                            # joint torque [N m]  # doctest: +SKIP
+
+It needs no simulator: the same object drives our simulator, another one, or a real robot.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from .errors import ControllerError, list_choices
+
+FloatArray = np.ndarray[Any, np.dtype[np.float64]]
+
+
+@dataclass(frozen=True, eq=False)
+class Command:
+    """What a controller returns for one measured state.
+
+    Attributes:
+        tau: Joint torque to apply, shape ``(nv,)`` [N m].
+        diagnostics: The step's internals by name (arrays or floats); the keys are the same at every step of
+            one controller, so a simulator can log them.
+    """
+
+    tau: FloatArray
+    diagnostics: Mapping[str, FloatArray | float] = field(default_factory=dict)
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A joint-torque controller for one robot and one reference."""
+
+    name: str
+
+    def reset(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Start (or restart) the controller at time ``t`` [s] from the measured state ``(q, v)``."""
+
+    def compute(self, t: float, q: FloatArray, v: FloatArray) -> Command:
+        """The torque for the measured state ``(q, v)`` at time ``t`` [s]."""
+
+
+ControllerFactory = Callable[..., Controller]
+_REGISTRY: dict[str, ControllerFactory] = {}
+
+
+def register_controller(name: str) -> Callable[[ControllerFactory], ControllerFactory]:
+    """Class decorator that registers a controller type under ``name`` (for configs and benchmarks)."""
+
+    def decorate(factory: ControllerFactory) -> ControllerFactory:
+        if name in _REGISTRY:
+            raise ValueError(f"controller type {name!r} is registered twice")
+        _REGISTRY[name] = factory
+        return factory
+
+    return decorate
+
+
+def controller_types() -> list[str]:
+    """The registered controller type names."""
+    return sorted(_REGISTRY)
+
+
+def controller_factory(name: str) -> ControllerFactory:
+    """The factory registered under ``name``.
+
+    Raises:
+        ControllerError: No controller type has that name (the message lists the registered ones).
+    """
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise ControllerError(
+            f"unknown controller type {name!r}; choose one of {list_choices(controller_types())}"
+        ) from None
+
+
+def check_measured_state(q: FloatArray, v: FloatArray, t: float) -> None:
+    """Raise :class:`ControllerError` at once if a measured state is not finite.
+
+    Args:
+        q: Measured configuration.
+        v: Measured velocity.
+        t: Time of the measurement [s], for the message.
+    """
+    for name, value in (("q", q), ("v", v)):
+        if not np.all(np.isfinite(value)):
+            bad = np.flatnonzero(~np.isfinite(np.asarray(value)))
+            raise ControllerError(f"measured {name} is not finite at t={t:.6g} s (entries {bad.tolist()})")
+    if not np.isfinite(t):
+        raise ControllerError(f"measured time is not finite: {t}")

@@ -1,0 +1,435 @@
+"""A robot arm loaded into Pinocchio, with the end-effector task the controllers act on.
+
+:class:`Robot` is one of the few places where Pinocchio is touched: it owns the model, the visual geometry and one
+``Data``, and hands out the dynamics terms of a state as a frozen :class:`Terms` object of plain NumPy arrays.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal, cast, get_args
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import RobotModelError, URDFError, did_you_mean, list_choices
+from .urdf_check import validate_urdf
+
+TaskName = Literal["xy", "xyz", "pose"]
+TASKS: tuple[str, ...] = get_args(TaskName)
+_TASK_ROWS: dict[str, tuple[int, ...]] = {"xy": (0, 1), "xyz": (0, 1, 2), "pose": (0, 1, 2, 3, 4, 5)}
+
+FloatArray = np.ndarray[Any, np.dtype[np.float64]]
+
+#: Defaults for :meth:`Robot.from_example`: name -> (end-effector frame, joints locked by default).
+EXAMPLE_DEFAULTS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "panda": ("panda_hand_tcp", ("panda_finger_joint1", "panda_finger_joint2")),
+}
+
+
+@dataclass(frozen=True, eq=False)
+class Terms:
+    """The dynamics and task terms of one state ``(q, v)``, all computed from the same state.
+
+    The dynamics follow the paper's convention ``M q̈ + C q̇ + g + τ_d = τ`` (eq. 1).
+
+    Attributes:
+        q: Joint configuration, shape ``(nq,)`` [rad or m].
+        v: Joint velocity, shape ``(nv,)`` [rad/s or m/s].
+        M: Joint-space inertia matrix, symmetric positive definite, ``(nv, nv)`` [kg m²].
+        Minv: Inverse of ``M``, ``(nv, nv)``.
+        C: Coriolis matrix with ``Ṁ = C + Cᵀ`` and ``C v`` the Coriolis and centrifugal torque, ``(nv, nv)``.
+        g: Gravity torque, ``(nv,)`` [N m].
+        J: Task Jacobian, the world-aligned rows of the task (linear rows, then angular for ``"pose"``),
+            ``(m, nv)``.
+        Jdot: Time derivative of ``J`` along ``v``, ``(m, nv)``.
+        Jdot_v: ``J̇ q̇``, the task acceleration at zero joint acceleration, ``(m,)``.
+        x: Task position: the end-effector position's task rows (``xy``: 2, ``xyz`` and ``pose``: 3) [m].
+        xdot: Task velocity ``J v`` (``pose``: linear then angular velocity, world-aligned), ``(m,)``.
+        position: End-effector position in the world frame, ``(3,)`` [m].
+        rotation: End-effector orientation in the world frame, ``(3, 3)``.
+    """
+
+    q: FloatArray
+    v: FloatArray
+    M: FloatArray
+    Minv: FloatArray
+    C: FloatArray
+    g: FloatArray
+    J: FloatArray
+    Jdot: FloatArray
+    Jdot_v: FloatArray
+    x: FloatArray
+    xdot: FloatArray
+    position: FloatArray
+    rotation: FloatArray
+
+
+def _as_vector(value: Sequence[float] | FloatArray, size: int, name: str) -> FloatArray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != (size,):
+        raise RobotModelError(f"{name} must have {size} entries, got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise RobotModelError(f"{name} must be finite, got {array.tolist()}")
+    return array
+
+
+class Robot:
+    """A serial arm in Pinocchio with an end-effector task.
+
+    Build one with :meth:`from_urdf` or :meth:`from_example`. The robot owns one Pinocchio ``Data``; a simulator
+    or a second controller that needs its own copy uses :meth:`copy`.
+
+    Attributes:
+        name: A short name for logs and plots (the URDF's file stem or the example name).
+        model: The Pinocchio model after locking joints.
+        visual_model: The visual geometry (``None`` if it could not be built).
+        ee_frame: Name of the end-effector frame.
+        task: The task name, ``"xy"``, ``"xyz"`` or ``"pose"``.
+        source: Where the model came from, for logs (a path or ``"example:<name>"``).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        model: pin.Model,
+        visual_model: pin.GeometryModel | None,
+        ee_frame: str,
+        task: TaskName,
+        source: str,
+    ) -> None:
+        """Wrap an already built model; prefer :meth:`from_urdf` or :meth:`from_example`.
+
+        Raises:
+            RobotModelError: The frame or task is unknown, or the task is not smaller than the number of joints.
+        """
+        task = as_task(task)
+        if not model.existFrame(ee_frame):
+            frames = [frame.name for frame in model.frames]
+            raise RobotModelError(f"unknown ee_frame {ee_frame!r} in {name}; frames: {list_choices(frames, 40)}")
+        self.name = name
+        self.model = model
+        self.visual_model = visual_model
+        self.ee_frame = ee_frame
+        self.task: TaskName = task
+        self.source = source
+        self.data = model.createData()
+        self.frame_id: int = model.getFrameId(ee_frame)
+        self._rows = np.array(_TASK_ROWS[task])
+        if self.task_dim >= model.nv:
+            raise RobotModelError(
+                f"task {task!r} has dimension {self.task_dim} but {name} has only {model.nv} joints: "
+                "the arm is not redundant for this task (the task must have fewer dimensions than joints)"
+            )
+
+    # ------------------------------------------------------------------ construction
+
+    @classmethod
+    def from_urdf(
+        cls,
+        path: str | os.PathLike[str],
+        ee_frame: str,
+        task: TaskName,
+        locked_joints: Sequence[str] = (),
+        gravity: Sequence[float] | None = None,
+        package_dirs: Sequence[str | os.PathLike[str]] = (),
+    ) -> Robot:
+        """Load a fixed-base arm from a URDF file.
+
+        Args:
+            path: The URDF file.
+            ee_frame: The end-effector frame (a link or joint name of the URDF).
+            task: ``"xy"`` (planar position), ``"xyz"`` (3-D position) or ``"pose"`` (position + orientation).
+            locked_joints: Joints to remove from the model, held at their neutral position.
+            gravity: Gravity vector in the world frame [m/s²]; default ``(0, 0, -9.81)``.
+            package_dirs: Folders where ``package://`` mesh paths are looked up (default: the URDF's folder).
+
+        Returns:
+            The robot.
+
+        Raises:
+            URDFError: The file is missing, malformed or describes a non-physical or broken tree.
+            RobotModelError: An unknown frame, joint or task, or no redundancy.
+        """
+        urdf = Path(path)
+        validate_urdf(urdf)
+        try:
+            model = pin.buildModelFromUrdf(str(urdf))
+        except (ValueError, RuntimeError) as error:  # validate_urdf catches what we know; this is the rest
+            raise URDFError(f"{urdf}: Pinocchio could not build a model: {error}") from error
+        dirs = [str(d) for d in package_dirs] or [str(urdf.parent)]
+        try:
+            visual: pin.GeometryModel | None = pin.buildGeomFromUrdf(model, str(urdf), pin.VISUAL, package_dirs=dirs)
+        except (ValueError, RuntimeError):
+            visual = None  # meshes that cannot be found only cost the replay its geometry
+        return cls._assemble(urdf.stem, model, visual, ee_frame, task, locked_joints, gravity, str(urdf))
+
+    @classmethod
+    def from_example(
+        cls,
+        name: str,
+        ee_frame: str | None = None,
+        task: TaskName = "xyz",
+        locked_joints: Sequence[str] | None = None,
+        gravity: Sequence[float] | None = None,
+    ) -> Robot:
+        """Load a robot of the ``example-robot-data`` package by name.
+
+        Args:
+            name: The example name, for example ``"panda"``.
+            ee_frame: The end-effector frame; for ``"panda"`` the default is ``"panda_hand_tcp"``.
+            task: ``"xy"``, ``"xyz"`` or ``"pose"``.
+            locked_joints: Joints to lock; for ``"panda"`` the default locks the two finger joints (7 DOF).
+            gravity: Gravity vector [m/s²]; default ``(0, 0, -9.81)``.
+
+        Returns:
+            The robot.
+
+        Raises:
+            RobotModelError: Unknown example name, frame, joint or task, or no redundancy.
+        """
+        import example_robot_data as erd
+
+        names = sorted(erd.robots_loader.ROBOTS)
+        if name not in names:
+            raise RobotModelError(
+                f"unknown example robot {name!r}{did_you_mean(name, names)}; examples include: {list_choices(names, 15)}"
+            )
+        default_frame, default_locked = EXAMPLE_DEFAULTS.get(name, (None, ()))
+        frame = ee_frame if ee_frame is not None else default_frame
+        if frame is None:
+            raise RobotModelError(f"example robot {name!r} has no default ee_frame: give one")
+        loaded = erd.load(name)
+        locked = tuple(locked_joints) if locked_joints is not None else default_locked
+        return cls._assemble(name, loaded.model, loaded.visual_model, frame, task, locked, gravity, f"example:{name}")
+
+    @classmethod
+    def _assemble(
+        cls,
+        name: str,
+        model: pin.Model,
+        visual: pin.GeometryModel | None,
+        ee_frame: str,
+        task: TaskName,
+        locked_joints: Sequence[str],
+        gravity: Sequence[float] | None,
+        source: str,
+    ) -> Robot:
+        if locked_joints:
+            joint_names = [model.names[i] for i in range(1, model.njoints)]
+            ids = []
+            for joint in locked_joints:
+                if not model.existJointName(joint):
+                    raise RobotModelError(
+                        f"unknown joint to lock {joint!r} in {name}; joints: {list_choices(joint_names, 40)}"
+                    )
+                ids.append(model.getJointId(joint))
+            reference = pin.neutral(model)
+            if visual is not None:
+                model, visual = pin.buildReducedModel(model, visual, ids, reference)
+            else:
+                model = pin.buildReducedModel(model, ids, reference)
+        if gravity is not None:
+            model.gravity.linear = _as_vector(gravity, 3, "gravity")
+        return cls(name, model, visual, ee_frame, task, source)
+
+    def copy(self, mass_scale: float = 1.0) -> Robot:
+        """A new robot with its own model and data, optionally with every link's mass and inertia scaled.
+
+        Args:
+            mass_scale: Factor applied to every body's mass and rotational inertia (> 0).
+
+        Returns:
+            An independent copy; changing it never affects this robot.
+        """
+        if not (np.isfinite(mass_scale) and mass_scale > 0):
+            raise RobotModelError(f"mass_scale must be a positive number, got {mass_scale}")
+        model = pin.Model(self.model)
+        if mass_scale != 1.0:
+            for i in range(1, model.njoints):
+                inertia = model.inertias[i]
+                model.inertias[i] = pin.Inertia(
+                    inertia.mass * mass_scale, inertia.lever.copy(), inertia.inertia * mass_scale
+                )
+        visual = self.visual_model.copy() if self.visual_model is not None else None
+        return Robot(self.name, model, visual, self.ee_frame, self.task, self.source)
+
+    # ------------------------------------------------------------------ sizes and names
+
+    @property
+    def nq(self) -> int:
+        """Size of the configuration vector."""
+        return int(self.model.nq)
+
+    @property
+    def nv(self) -> int:
+        """Number of joints (size of the velocity vector)."""
+        return int(self.model.nv)
+
+    @property
+    def task_dim(self) -> int:
+        """Dimension m of the task (2, 3 or 6)."""
+        return len(self._rows)
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the joints, in velocity order."""
+        return [self.model.names[i] for i in range(1, self.model.njoints)]
+
+    @property
+    def link_names(self) -> list[str]:
+        """Names of the body frames (links) a force can be applied to."""
+        return [f.name for f in self.model.frames if f.type == pin.FrameType.BODY]
+
+    @property
+    def effort_limits(self) -> FloatArray:
+        """Joint effort limits from the URDF [N m or N]."""
+        return np.asarray(self.model.effortLimit, dtype=float).copy()
+
+    def neutral(self) -> FloatArray:
+        """The neutral configuration (zero angles for revolute joints)."""
+        return np.asarray(pin.neutral(self.model), dtype=float)
+
+    def check_state(self, q: FloatArray, v: FloatArray) -> None:
+        """Raise :class:`RobotModelError` unless ``q`` and ``v`` have the robot's sizes."""
+        if np.shape(q) != (self.nq,):
+            raise RobotModelError(f"q must have shape ({self.nq},) for {self.name}, got {np.shape(q)}")
+        if np.shape(v) != (self.nv,):
+            raise RobotModelError(f"v must have shape ({self.nv},) for {self.name}, got {np.shape(v)}")
+
+    # ------------------------------------------------------------------ kinematics helpers
+
+    def difference(self, q0: FloatArray, q1: FloatArray) -> FloatArray:
+        """The tangent vector from ``q0`` to ``q1`` (``q1 ⊖ q0``), shape ``(nv,)``."""
+        return np.asarray(pin.difference(self.model, q0, q1), dtype=float)
+
+    def integrate(self, q: FloatArray, dq: FloatArray) -> FloatArray:
+        """The configuration ``q ⊕ dq`` reached by moving along the tangent vector ``dq``."""
+        return np.asarray(pin.integrate(self.model, q, dq), dtype=float)
+
+    def ee_pose(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """End-effector position ``(3,)`` [m] and rotation ``(3, 3)`` in the world frame at ``q``."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        placement = self.data.oMf[self.frame_id]
+        return np.array(placement.translation), np.array(placement.rotation)
+
+    def task_position(self, q: FloatArray) -> FloatArray:
+        """The task position ``x`` at ``q`` (the task rows of the end-effector position) [m]."""
+        position, _ = self.ee_pose(q)
+        return position[self._rows[self._rows < 3]]
+
+    def task_jacobian(self, q: FloatArray) -> FloatArray:
+        """The task Jacobian ``J`` at ``q``, world-aligned, shape ``(m, nv)``."""
+        jacobian = pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        return np.array(jacobian[self._rows])
+
+    def solve_ik(
+        self,
+        x: Sequence[float] | FloatArray,
+        q_guess: Sequence[float] | FloatArray | None = None,
+        rotation: FloatArray | None = None,
+        tolerance: float = 1e-10,
+        max_iterations: int = 200,
+    ) -> FloatArray:
+        """A configuration whose task position is ``x`` (damped Newton iterations from ``q_guess``).
+
+        Args:
+            x: Target task position (the task's position rows) [m].
+            q_guess: Start of the iterations (default: neutral); the solution stays near it on redundant arms.
+            rotation: For the pose task, the target orientation (default: the one at ``q_guess``).
+            tolerance: Stop when the error norm is below this [m, rad].
+            max_iterations: Give up after this many iterations.
+
+        Returns:
+            The configuration.
+
+        Raises:
+            RobotModelError: The target is not reached (for example out of the arm's reach).
+        """
+        from .so3 import log3
+
+        q = self.neutral() if q_guess is None else np.array(q_guess, dtype=float)
+        target = np.asarray(x, dtype=float)
+        k = int(np.sum(self._rows < 3))
+        if target.shape != (k,):
+            raise RobotModelError(f"IK target must have {k} entries for task {self.task!r}, got {target.shape}")
+        if self.task == "pose" and rotation is None:
+            rotation = self.ee_pose(q)[1]
+        error_norm = np.inf
+        for _ in range(max_iterations):
+            position, R = self.ee_pose(q)
+            error = position[self._rows[self._rows < 3]] - target
+            if rotation is not None:
+                error = np.concatenate([error, log3(R @ rotation.T)])
+            error_norm = float(np.linalg.norm(error))
+            if error_norm < tolerance:
+                return q
+            J = self.task_jacobian(q)
+            step = J.T @ np.linalg.solve(J @ J.T + 1e-8 * np.eye(len(error)), error)
+            q = self.integrate(q, -step)
+        raise RobotModelError(
+            f"IK did not reach x={target.tolist()} for {self.name} (error {error_norm:.3g} after "
+            f"{max_iterations} iterations): the target may be out of reach"
+        )
+
+    # ------------------------------------------------------------------ dynamics terms
+
+    def terms(self, q: FloatArray, v: FloatArray) -> Terms:
+        """All dynamics and task terms of the state ``(q, v)``.
+
+        Four Pinocchio passes: ``computeAllTerms`` (M, nle, g, joint Jacobians and their time variation),
+        ``computeCoriolisMatrix`` (``getCoriolisMatrix`` after ``computeAllTerms`` is not the Coriolis matrix),
+        ``computeMinverse(q)`` and the end-effector frame's placement.
+
+        Args:
+            q: Configuration ``(nq,)``.
+            v: Velocity ``(nv,)``.
+
+        Returns:
+            The terms, as independent arrays.
+        """
+        model, data, fid = self.model, self.data, self.frame_id
+        pin.computeAllTerms(model, data, q, v)
+        M = np.array(data.M)
+        g = np.array(data.g)
+        C = np.array(pin.computeCoriolisMatrix(model, data, q, v))
+        Minv = np.array(pin.computeMinverse(model, data, q))
+        Minv = 0.5 * (Minv + Minv.T)
+        pin.updateFramePlacement(model, data, fid)
+        rows = self._rows
+        J = np.array(pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[rows])
+        Jdot = np.array(pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[rows])
+        placement = data.oMf[fid]
+        position = np.array(placement.translation)
+        return Terms(
+            q=np.array(q, dtype=float),
+            v=np.array(v, dtype=float),
+            M=M,
+            Minv=Minv,
+            C=C,
+            g=g,
+            J=J,
+            Jdot=Jdot,
+            Jdot_v=Jdot @ v,
+            x=position[rows[rows < 3]],
+            xdot=J @ v,
+            position=position,
+            rotation=np.array(placement.rotation),
+        )
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, nv={self.nv}, ee_frame={self.ee_frame!r}, task={self.task!r})"
+
+
+def as_task(task: str) -> TaskName:
+    """Check a task name and return it typed.
+
+    Raises:
+        RobotModelError: The name is not one of ``"xy"``, ``"xyz"``, ``"pose"``.
+    """
+    if task not in TASKS:
+        raise RobotModelError(f"unknown task {task!r}; choose one of {list_choices(TASKS)}")
+    return cast(TaskName, task)

@@ -1,0 +1,455 @@
+"""A rigid-body simulator for a torque-controlled arm: Pinocchio's ABA, a fixed-step integrator, disturbances.
+
+The plant follows the paper's convention ``M q̈ + C q̇ + g + τ_d = τ``. A :class:`Simulator` runs a controller
+at a fixed control period ``dt``: at each step it measures ``(q, v)``, asks the controller for a torque,
+saturates it to the torque limits, holds it constant (zero-order hold) and integrates the physics over the
+period in ``dt / physics_dt`` sub-steps with semi-implicit Euler or RK4 on the configuration manifold.
+
+>>> bump = JointTorque([5.0, 0.0, 0.0], Window(1.0, 2.0))                     # doctest: +SKIP
+>>> sim = Simulator(robot, dt=1e-3, disturbances=[bump])                     # doctest: +SKIP
+>>> log = sim.run(controller, q0, v0, duration=5.0)                          # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, Literal, get_args
+
+import numpy as np
+import pinocchio as pin
+
+from .disturbances import BoundDisturbances, Disturbance, bind_disturbances
+from .errors import SimulationDiverged, SimulationError
+from .protocol import Controller
+from .robot import Robot
+from .simlog import MetaValue, SimLog
+
+__all__ = ["INTEGRATORS", "IntegratorName", "Simulator"]
+
+FloatArray = np.ndarray[Any, np.dtype[np.float64]]
+IntegratorName = Literal["rk4", "euler"]
+INTEGRATORS: tuple[str, ...] = get_args(IntegratorName)
+
+#: Relative tolerance on ``dt / physics_dt`` being an integer.
+_RATIO_TOL = 1e-9
+#: Number of progress reports over a run (at most).
+_PROGRESS_REPORTS = 100
+
+
+def _positive_time(value: object, name: str) -> float:
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise SimulationError(f"{name} must be a positive number of seconds, got {value!r}") from None
+    if not (math.isfinite(number) and number > 0):
+        raise SimulationError(f"{name} must be a positive, finite number of seconds, got {number}")
+    return number
+
+
+class Simulator:
+    """Simulates a robot arm under a controller, with disturbances and torque limits.
+
+    The simulator keeps its own copy of the plant (model and data), so the controller's robot and the plant
+    can differ (a controller built on a nominal model, a plant with scaled masses) and the simulator never
+    disturbs the data of the robot it was given.
+
+    Attributes:
+        plant: The simulator's private copy of the robot.
+        model: The plant's Pinocchio model.
+        data: The plant's Pinocchio data (used for the physics and the log).
+        dt: Control period [s].
+        physics_dt: Physics step [s]; divides ``dt``.
+        substeps: ``dt / physics_dt``.
+        integrator: ``"rk4"`` or ``"euler"`` (semi-implicit).
+        disturbances: The disturbances, checked against the plant.
+        torque_limits: Per-joint torque limits ``(nv,)`` [N m] (``inf``: none), or ``None`` for no limits.
+        max_speed: A run stops with :class:`SimulationDiverged` when any ``|v_i|`` exceeds this
+            [rad/s or m/s].
+    """
+
+    def __init__(
+        self,
+        plant: Robot,
+        dt: float,
+        physics_dt: float | None = None,
+        integrator: IntegratorName = "rk4",
+        disturbances: Sequence[Disturbance] = (),
+        torque_limits: Literal["urdf"] | FloatArray | Sequence[float] | None = None,
+        max_speed: float = 1e3,
+    ) -> None:
+        """Set up a simulation.
+
+        Args:
+            plant: The simulated robot; the simulator works on ``plant.copy()``.
+            dt: Control period [s]: the controller is called and the torque updated every ``dt``.
+            physics_dt: Physics step [s] (default ``dt``); ``dt / physics_dt`` must be an integer.
+            integrator: ``"rk4"`` (classic Runge-Kutta on the manifold) or ``"euler"`` (semi-implicit:
+                ``v⁺ = v + h a``, ``q⁺ = q ⊕ h v⁺``).
+            disturbances: :class:`~nsppc.disturbances.JointTorque` and
+                :class:`~nsppc.disturbances.PointForce` objects.
+            torque_limits: ``None`` (no limits), ``"urdf"`` (the plant's effort limits) or one limit per joint
+                [N m] (``inf`` for none). Commanded torques are clipped to ``±limit``.
+            max_speed: Largest joint speed before the run is declared diverged [rad/s or m/s].
+
+        Raises:
+            SimulationError: A step size is not positive and finite, ``physics_dt`` does not divide ``dt``,
+                the integrator is unknown, a torque limit is not positive (or has the wrong length), or a
+                disturbance does not fit the plant.
+        """
+        self.plant = plant.copy()
+        self.model = self.plant.model
+        self.data = self.plant.data
+        self.dt = _positive_time(dt, "dt")
+        self.physics_dt = self.dt if physics_dt is None else _positive_time(physics_dt, "physics_dt")
+        ratio = self.dt / self.physics_dt
+        substeps = round(ratio)
+        if substeps < 1 or abs(ratio - substeps) > _RATIO_TOL * max(1.0, ratio):
+            raise SimulationError(
+                f"physics_dt ({self.physics_dt} s) must divide dt ({self.dt} s) a whole number of times; "
+                f"dt / physics_dt = {ratio!r}"
+            )
+        self.substeps: int = substeps
+        self._h = self.dt / substeps
+        if integrator not in INTEGRATORS:
+            raise SimulationError(f"unknown integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}")
+        self.integrator: IntegratorName = integrator
+        self.disturbances: BoundDisturbances = bind_disturbances(disturbances, self.plant)
+        self.torque_limits, self._limits_name = self._check_limits(torque_limits)
+        try:
+            max_speed = float(max_speed)
+        except (TypeError, ValueError):
+            raise SimulationError(f"max_speed must be a positive number, got {max_speed!r}") from None
+        if not max_speed > 0:  # inf is allowed: no speed check, only finiteness
+            raise SimulationError(f"max_speed must be positive [rad/s], got {max_speed}")
+        self.max_speed = max_speed
+        self._nv = int(self.model.nv)
+        self._nq = int(self.model.nq)
+
+    def _check_limits(
+        self, torque_limits: Literal["urdf"] | FloatArray | Sequence[float] | None
+    ) -> tuple[FloatArray | None, str]:
+        nv = int(self.model.nv)
+        if torque_limits is None:
+            return None, "none"
+        if isinstance(torque_limits, str):
+            if torque_limits != "urdf":
+                raise SimulationError(f"torque_limits must be None, 'urdf' or {nv} limits, got {torque_limits!r}")
+            limits = self.plant.effort_limits
+            bad = [name for name, limit in zip(self.plant.joint_names, limits, strict=True) if not limit > 0]
+            if bad:
+                raise SimulationError(
+                    f"torque_limits='urdf' but {self.plant.name}'s URDF gives no positive effort limit for "
+                    f"joints {', '.join(bad)} (limits {limits.tolist()})"
+                )
+            return limits, "urdf"
+        try:
+            limits = np.array(torque_limits, dtype=float)
+        except (TypeError, ValueError):
+            raise SimulationError(f"torque_limits must be None, 'urdf' or {nv} limits, got {torque_limits!r}") from None
+        if limits.shape != (nv,):
+            raise SimulationError(
+                f"torque_limits must have {nv} entries (one per joint of {self.plant.name}) [N m], "
+                f"got shape {limits.shape}"
+            )
+        if not np.all(limits > 0):  # also rejects NaN
+            raise SimulationError(f"torque_limits must be positive (inf for none) [N m], got {limits.tolist()}")
+        return limits, "custom"
+
+    # ------------------------------------------------------------------ physics
+
+    def _acceleration(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float) -> FloatArray:
+        """Joint acceleration under the applied torque ``tau`` and the disturbances at ``(q, t)``."""
+        model, data, bound = self.model, self.data, self.disturbances
+        if not len(bound):
+            return np.array(pin.aba(model, data, q, v, tau))
+        if bound.has_forces:
+            pin.forwardKinematics(model, data, q)
+        tau_joint, fext = bound.terms(data, t)
+        if fext is None:
+            return np.array(pin.aba(model, data, q, v, tau - tau_joint))
+        return np.array(pin.aba(model, data, q, v, tau - tau_joint, fext))
+
+    def _physics(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float) -> tuple[FloatArray, FloatArray]:
+        """Integrate one control period under the held torque ``tau`` (no saturation)."""
+        model, h, accel = self.model, self._h, self._acceleration
+        if self.integrator == "euler":
+            for i in range(self.substeps):
+                v = v + h * accel(q, v, tau, t + i * h)
+                q = pin.integrate(model, q, h * v)
+            return q, v
+        half = 0.5 * h
+        for i in range(self.substeps):
+            ts = t + i * h
+            v1 = v
+            a1 = accel(q, v1, tau, ts)
+            v2 = v + half * a1
+            a2 = accel(pin.integrate(model, q, half * v1), v2, tau, ts + half)
+            v3 = v + half * a2
+            a3 = accel(pin.integrate(model, q, half * v2), v3, tau, ts + half)
+            v4 = v + h * a3
+            a4 = accel(pin.integrate(model, q, h * v3), v4, tau, ts + h)
+            q = pin.integrate(model, q, (h / 6.0) * (v1 + 2.0 * v2 + 2.0 * v3 + v4))
+            v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        return q, v
+
+    def saturate(self, tau: FloatArray) -> tuple[FloatArray, bool]:
+        """Clip a torque to the torque limits.
+
+        Args:
+            tau: Commanded torque ``(nv,)`` [N m].
+
+        Returns:
+            The applied torque (a new array) and whether any entry was clipped.
+        """
+        limits = self.torque_limits
+        if limits is None:
+            return np.array(tau, dtype=float), False
+        clipped = np.clip(tau, -limits, limits)
+        return clipped, bool(np.any(clipped != tau))
+
+    def step(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float = 0.0) -> tuple[FloatArray, FloatArray]:
+        """Advance the physics by one control period ``dt`` under a constant torque, without a controller.
+
+        Args:
+            q: Configuration ``(nq,)``.
+            v: Velocity ``(nv,)``.
+            tau: Commanded torque ``(nv,)`` [N m]; saturated to the torque limits, then held over the period.
+            t: Time at the start of the period [s] (for the disturbances' windows).
+
+        Returns:
+            ``(q, v)`` at ``t + dt`` (new arrays; may be non-finite if the state blows up).
+        """
+        self.plant.check_state(q, v)
+        tau_array = np.asarray(tau, dtype=float)
+        if tau_array.shape != (self._nv,):
+            raise SimulationError(f"tau must have shape ({self._nv},), got {tau_array.shape}")
+        applied, _ = self.saturate(tau_array)
+        return self._physics(np.asarray(q, dtype=float), np.asarray(v, dtype=float), applied, float(t))
+
+    def acceleration(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float = 0.0) -> FloatArray:
+        """The plant's joint acceleration ``q̈`` at ``(q, v)`` under ``tau`` (unsaturated) and disturbances.
+
+        Args:
+            q: Configuration ``(nq,)``.
+            v: Velocity ``(nv,)``.
+            tau: Applied torque ``(nv,)`` [N m].
+            t: Time [s].
+
+        Returns:
+            ``q̈``, shape ``(nv,)``.
+        """
+        self.plant.check_state(q, v)
+        return self._acceleration(
+            np.asarray(q, dtype=float), np.asarray(v, dtype=float), np.asarray(tau, dtype=float), float(t)
+        )
+
+    def disturbance_torque(self, q: FloatArray, t: float) -> FloatArray:
+        """The total disturbance at ``(q, t)`` as a joint torque in the paper's convention.
+
+        Args:
+            q: Configuration ``(nq,)``.
+            t: Time [s].
+
+        Returns:
+            ``τ_d = τ_joint − Σ J_pᵀF − Σ J_ωᵀN``, shape ``(nv,)`` [N m].
+        """
+        return self.disturbances.equivalent_torque(self.model, self.data, np.asarray(q, dtype=float), float(t))
+
+    # ------------------------------------------------------------------ runs
+
+    def _divergence(self, q: FloatArray, v: FloatArray, t: float) -> tuple[str, str] | None:
+        if not np.all(np.isfinite(q)):
+            return "q", f"q not finite at t={t:.6g} s"
+        if not np.all(np.isfinite(v)):
+            return "v", f"v not finite at t={t:.6g} s"
+        speed = float(np.max(np.abs(v))) if v.size else 0.0
+        if speed > self.max_speed:
+            joint = int(np.argmax(np.abs(v)))
+            return "v", (
+                f"v exceeds max_speed at t={t:.6g} s: |v[{joint}]| = {speed:.6g} > {self.max_speed:.6g} "
+                f"(joint {self.plant.joint_names[joint]})"
+            )
+        return None
+
+    def run(
+        self,
+        controller: Controller,
+        q0: FloatArray,
+        v0: FloatArray,
+        duration: float,
+        t0: float = 0.0,
+        progress: Callable[[float], None] | None = None,
+    ) -> SimLog:
+        """Simulate the plant under a controller.
+
+        The controller is reset with ``(t0, q0, v0)``; then at each of ``round(duration / dt)`` control steps
+        it computes a torque from the current state, which is saturated, logged with that state, and held
+        while the physics advances by ``dt``.
+
+        Args:
+            controller: The controller (see :class:`~nsppc.protocol.Controller`).
+            q0: Initial configuration ``(nq,)``.
+            v0: Initial velocity ``(nv,)``.
+            duration: Simulated time [s].
+            t0: Initial time [s].
+            progress: Called now and then with the fraction done, in ``[0, 1]`` (last call: ``1.0``).
+
+        Returns:
+            The log, one row per control step.
+
+        Raises:
+            SimulationError: Bad initial state, duration or time, or the controller returned a torque of the
+                wrong shape or diagnostics whose keys or shapes change between steps.
+            SimulationDiverged: The state became non-finite or faster than ``max_speed`` (quantity ``"q"`` or
+                ``"v"``), or the controller returned a non-finite torque (quantity ``"tau"``); its ``log``
+                holds the steps up to the last finite one.
+        """
+        nq, nv = self._nq, self._nv
+        q = np.array(q0, dtype=float)
+        v = np.array(v0, dtype=float)
+        if q.shape != (nq,) or v.shape != (nv,):
+            raise SimulationError(
+                f"q0 must have shape ({nq},) and v0 shape ({nv},) for {self.plant.name}, got {q.shape} and {v.shape}"
+            )
+        for name, value in (("q0", q), ("v0", v)):
+            if not np.all(np.isfinite(value)):
+                raise SimulationError(f"{name} must be finite, got {value.tolist()}")
+        if not math.isfinite(t0):
+            raise SimulationError(f"t0 must be finite [s], got {t0}")
+        try:
+            duration = float(duration)
+        except (TypeError, ValueError):
+            raise SimulationError(f"duration must be a number of seconds, got {duration!r}") from None
+        if not (math.isfinite(duration) and duration >= 0):
+            raise SimulationError(f"duration must be a finite number of seconds >= 0, got {duration}")
+        steps = round(duration / self.dt)
+        m = int(self.plant.task_position(q).shape[0])
+
+        log_t = t0 + self.dt * np.arange(steps, dtype=float)
+        log_q = np.empty((steps, nq))
+        log_v = np.empty((steps, nv))
+        log_tau = np.empty((steps, nv))
+        log_cmd = np.empty((steps, nv))
+        log_d = np.empty((steps, nv))
+        log_x = np.empty((steps, m))
+        log_sat = np.zeros(steps, dtype=bool)
+        diagnostics: dict[str, np.ndarray[Any, Any]] = {}
+        name = str(getattr(controller, "name", type(controller).__name__))
+        meta: dict[str, MetaValue] = {
+            "robot": self.plant.name,
+            "robot_source": self.plant.source,
+            "task": self.plant.task,
+            "ee_frame": self.plant.ee_frame,
+            "nq": nq,
+            "nv": nv,
+            "controller": name,
+            "dt": self.dt,
+            "physics_dt": self._h,
+            "substeps": self.substeps,
+            "integrator": self.integrator,
+            "t0": float(t0),
+            "duration": steps * self.dt,
+            "steps": steps,
+            "max_speed": self.max_speed,
+            "torque_limits": self._limits_name,
+            "disturbances": len(self.disturbances),
+        }
+
+        def make_log(rows: int, diverged: str | None) -> SimLog:
+            def cut(array: np.ndarray[Any, Any]) -> np.ndarray[Any, Any]:
+                return array if rows == steps else array[:rows].copy()
+
+            return SimLog(
+                t=cut(log_t),
+                q=cut(log_q),
+                v=cut(log_v),
+                tau=cut(log_tau),
+                tau_cmd=cut(log_cmd),
+                tau_d=cut(log_d),
+                x=cut(log_x),
+                saturated=cut(log_sat),
+                diagnostics={key: cut(value) for key, value in diagnostics.items()},
+                meta={**meta, "steps": rows, "diverged": diverged is not None},
+                diverged=diverged,
+            )
+
+        controller.reset(float(t0), q.copy(), v.copy())
+        every = max(1, steps // _PROGRESS_REPORTS)
+        if progress is not None:
+            progress(0.0)
+        bound, limits = self.disturbances, self.torque_limits
+        for k in range(steps):
+            t = float(log_t[k])
+            command = controller.compute(t, q.copy(), v.copy())
+            tau_cmd = np.asarray(command.tau, dtype=float)
+            if tau_cmd.shape != (nv,):
+                raise SimulationError(
+                    f"controller {name} returned tau of shape {tau_cmd.shape} at t={t:.6g} s; expected ({nv},)"
+                )
+            if not np.all(np.isfinite(tau_cmd)):
+                message = f"tau not finite at t={t:.6g} s (controller {name}: {tau_cmd.tolist()})"
+                raise SimulationDiverged(message, time=t, quantity="tau", log=make_log(k, message))
+            if limits is None:
+                tau, saturated = tau_cmd, False
+            else:
+                tau = np.clip(tau_cmd, -limits, limits)
+                saturated = bool(np.any(tau != tau_cmd))
+            log_q[k] = q
+            log_v[k] = v
+            log_tau[k] = tau
+            log_cmd[k] = tau_cmd
+            log_sat[k] = saturated
+            log_d[k] = bound.equivalent_torque(self.model, self.data, q, t) if len(bound) else 0.0
+            log_x[k] = self.plant.task_position(q)
+            self._record(diagnostics, command.diagnostics, k, steps, t, name)
+
+            q, v = self._physics(q, v, tau, t)
+            found = self._divergence(q, v, t + self.dt)
+            if found is not None:
+                quantity, message = found
+                raise SimulationDiverged(message, time=t + self.dt, quantity=quantity, log=make_log(k + 1, message))
+            if progress is not None and (k + 1) % every == 0 and k + 1 < steps:
+                progress((k + 1) / steps)
+        if progress is not None:
+            progress(1.0)
+        return make_log(steps, None)
+
+    @staticmethod
+    def _record(
+        store: dict[str, np.ndarray[Any, Any]],
+        values: Mapping[str, FloatArray | float],
+        k: int,
+        steps: int,
+        t: float,
+        controller: str,
+    ) -> None:
+        """Copy one step's diagnostics into the preallocated arrays (created at the first step)."""
+        if k == 0:
+            for key, value in values.items():
+                array = np.asarray(value)
+                dtype = bool if array.dtype == np.bool_ else float
+                store[key] = np.empty((steps, *array.shape), dtype=dtype)
+        if len(values) != len(store) or any(key not in store for key in values):
+            added = sorted(set(values) - set(store))
+            removed = sorted(set(store) - set(values))
+            raise SimulationError(
+                f"controller {controller} changed its diagnostics keys at t={t:.6g} s "
+                f"(new: {added}, missing: {removed})"
+            )
+        for key, value in values.items():
+            target = store[key]
+            array = np.asarray(value)
+            if array.shape != target.shape[1:]:
+                raise SimulationError(
+                    f"controller {controller}: diagnostic {key!r} has shape {array.shape} at t={t:.6g} s, "
+                    f"was {target.shape[1:]} at the first step"
+                )
+            target[k] = array
+
+    def __repr__(self) -> str:
+        return (
+            f"Simulator({self.plant.name!r}, dt={self.dt}, physics_dt={self._h}, "
+            f"integrator={self.integrator!r}, "
+            f"disturbances={len(self.disturbances)}, torque_limits={self._limits_name!r})"
+        )

@@ -1,0 +1,557 @@
+"""The simulator: dynamics, integrators, disturbances, saturation, divergence, logs and atomic files."""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from nsppc.atomic import atomic_open, atomic_write_bytes
+from nsppc.disturbances import Disturbance, JointTorque, PointForce, Window
+from nsppc.errors import SimulationDiverged, SimulationError
+from nsppc.protocol import Command, Controller
+from nsppc.robot import Robot
+from nsppc.simlog import SimLog
+from nsppc.simulator import Simulator
+
+ROOT = Path(__file__).resolve().parents[1]
+PLANAR_URDF = ROOT / "urdf" / "planar3" / "planar3.urdf"
+URDFS = sorted((ROOT / "urdf").glob("**/*.urdf"))
+
+
+@pytest.fixture(scope="module")
+def planar() -> Robot:
+    return Robot.from_urdf(PLANAR_URDF, ee_frame="ee", task="xy")
+
+
+@pytest.fixture(scope="module")
+def panda() -> Robot:
+    return Robot.from_example("panda", task="xyz")
+
+
+def weightless(robot: Robot) -> Robot:
+    copy = robot.copy()
+    copy.model.gravity.linear[:] = 0.0
+    return copy
+
+
+class FnController:
+    """A controller from a function ``(t, q, v) -> tau`` (or ``-> Command``)."""
+
+    def __init__(self, fn: Callable[[float, np.ndarray, np.ndarray], Any], name: str = "fn") -> None:
+        self.fn = fn
+        self.name = name
+        self.resets: list[tuple[float, np.ndarray, np.ndarray]] = []
+
+    def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        self.resets.append((t, q, v))
+
+    def compute(self, t: float, q: np.ndarray, v: np.ndarray) -> Command:
+        out = self.fn(t, q, v)
+        return out if isinstance(out, Command) else Command(np.asarray(out, dtype=float))
+
+
+def zero(nv: int) -> FnController:
+    return FnController(lambda t, q, v: np.zeros(nv), "zero")
+
+
+def gravity_compensation(robot: Robot) -> FnController:
+    return FnController(lambda t, q, v: robot.terms(q, v).g, "gravity")
+
+
+def energy(robot: Robot, q: np.ndarray, v: np.ndarray) -> float:
+    return float(0.5 * v @ robot.terms(q, v).M @ v)
+
+
+def test_controller_helper_satisfies_protocol() -> None:
+    assert isinstance(zero(3), Controller)
+
+
+# ---------------------------------------------------------------------- dynamics
+
+
+@pytest.mark.parametrize("which", ["planar", "panda"])
+def test_aba_matches_the_equations_of_motion(request: pytest.FixtureRequest, which: str) -> None:
+    robot: Robot = request.getfixturevalue(which)
+    disturbance = np.linspace(-3.0, 3.0, robot.nv)
+    sim = Simulator(robot, dt=1e-3)
+    disturbed = Simulator(robot, dt=1e-3, disturbances=[JointTorque(disturbance)])
+    rng = np.random.default_rng(3)
+    for _ in range(8):
+        q = rng.uniform(-2.0, 2.0, robot.nq)
+        v = rng.normal(size=robot.nv) * 2.0
+        tau = rng.normal(size=robot.nv) * 10.0
+        terms = robot.terms(q, v)
+        expected = np.linalg.solve(terms.M, tau - terms.C @ v - terms.g)
+        np.testing.assert_allclose(sim.acceleration(q, v, tau), expected, rtol=1e-8, atol=1e-8)
+        # τ_d subtracts: M q̈ + C q̇ + g + τ_d = τ
+        expected_d = np.linalg.solve(terms.M, tau - disturbance - terms.C @ v - terms.g)
+        np.testing.assert_allclose(disturbed.acceleration(q, v, tau), expected_d, rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(disturbed.disturbance_torque(q, 0.0), disturbance)
+
+
+def test_simulator_works_on_its_own_copy(planar: Robot) -> None:
+    sim = Simulator(planar, dt=1e-3)
+    assert sim.model is not planar.model and sim.data is not planar.data
+    sim.model.gravity.linear[:] = 0.0
+    assert planar.model.gravity.linear[2] == pytest.approx(-9.81)
+
+
+# ---------------------------------------------------------------------- integrators
+
+
+def _energy_drift(robot: Robot, dt: float, integrator: str) -> float:
+    sim = Simulator(robot, dt=dt, integrator=integrator)  # type: ignore[arg-type]
+    q0 = robot.neutral() + 0.3
+    v0 = np.linspace(-3.0, 4.0, robot.nv)
+    log = sim.run(zero(robot.nv), q0, v0, duration=1.0)
+    energies = np.array([energy(robot, q, v) for q, v in zip(log.q, log.v, strict=True)])
+    return float(np.max(np.abs(energies - energies[0])) / energies[0])
+
+
+@pytest.mark.parametrize("which", ["planar", "panda"])
+def test_rk4_conserves_energy_with_fourth_order_convergence(request: pytest.FixtureRequest, which: str) -> None:
+    robot = weightless(request.getfixturevalue(which))
+    coarse = _energy_drift(robot, 0.01, "rk4")
+    fine = _energy_drift(robot, 0.005, "rk4")
+    assert coarse < 1e-5
+    assert fine < coarse / 4.0  # about 16x for a fourth-order method
+    euler = _energy_drift(robot, 0.005, "euler")
+    assert math.isfinite(euler) and euler < 0.5
+    assert fine < euler
+
+
+def test_physics_substeps_equal_shorter_control_steps(planar: Robot) -> None:
+    robot = weightless(planar)
+    q0, v0 = np.array([0.2, -0.4, 0.6]), np.array([1.0, 0.5, -1.0])
+    sub = Simulator(robot, dt=0.01, physics_dt=0.0025).run(zero(3), q0, v0, duration=0.5)
+    fine = Simulator(robot, dt=0.0025).run(zero(3), q0, v0, duration=0.5)
+    assert len(sub) == 50 and len(fine) == 200
+    np.testing.assert_allclose(sub.q, fine.q[::4], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sub.v, fine.v[::4], rtol=0, atol=1e-12)
+    assert sub.meta["substeps"] == 4 and sub.meta["physics_dt"] == pytest.approx(0.0025)
+
+
+def test_rk4_with_a_moving_point_force_converges_at_high_order(planar: Robot) -> None:
+    # fext must be recomputed at each RK4 stage (the force is world-fixed, the point moves): otherwise
+    # the error would shrink only about 2x per halving.
+    push = PointForce("link3", [0.5, 0.0, 0.0], [0.0, 40.0, 0.0], torque=[0.0, 0.0, 5.0])
+    q0, v0 = np.array([0.2, -0.4, 0.6]), np.array([1.0, 0.5, -1.0])
+
+    def final(dt: float) -> np.ndarray:
+        sim = Simulator(planar, dt=dt, disturbances=[push])
+        q, v = q0, v0
+        for k in range(round(0.4 / dt)):
+            q, v = sim.step(q, v, np.zeros(3), k * dt)
+        return np.concatenate([q, v])
+
+    reference = final(0.00125)
+    error_coarse = np.abs(final(0.02) - reference).max()
+    error_fine = np.abs(final(0.01) - reference).max()
+    assert error_fine < error_coarse / 8.0
+
+
+def test_runs_are_deterministic(panda: Robot) -> None:
+    disturbances: list[Disturbance] = [
+        JointTorque(np.full(7, 0.5), Window(0.05, 0.15, ramp=0.02)),
+        PointForce("panda_hand", [0.0, 0.0, 0.05], [5.0, -2.0, 3.0], window=Window(0.1, 0.2)),
+    ]
+    rng = np.random.default_rng(5)
+    phases = rng.uniform(0, 2 * np.pi, 7)
+
+    def make() -> FnController:
+        return FnController(
+            lambda t, q, v: Command(panda.terms(q, v).g + np.sin(8 * t + phases), {"phase": np.sin(t + phases)})
+        )
+
+    runs = [
+        Simulator(panda, dt=2e-3, physics_dt=1e-3, disturbances=disturbances).run(
+            make(), panda.neutral(), np.zeros(7), 0.3
+        )
+        for _ in range(2)
+    ]
+    for name in ("t", "q", "v", "tau", "tau_cmd", "tau_d", "x", "saturated"):
+        assert np.array_equal(getattr(runs[0], name), getattr(runs[1], name)), name
+    assert np.array_equal(runs[0].diagnostics["phase"], runs[1].diagnostics["phase"])
+    assert runs[0].meta == runs[1].meta
+    assert np.any(runs[0].tau_d != 0.0)
+
+
+# ---------------------------------------------------------------------- runs with disturbances
+
+
+def test_gravity_compensation_holds_and_a_window_pushes_only_inside_it(planar: Robot) -> None:
+    q0 = np.array([0.4, 0.3, -0.5])
+    disturbance = np.array([0.0, 0.0, 40.0])
+    window = Window(0.3, 0.5)
+    still = Simulator(planar, dt=1e-3).run(gravity_compensation(planar), q0, np.zeros(3), 0.8)
+    assert np.abs(still.q - q0).max() < 1e-9
+    assert np.abs(still.v).max() < 1e-9
+
+    sim = Simulator(planar, dt=1e-3, disturbances=[JointTorque(disturbance, window)])
+    log = sim.run(gravity_compensation(planar), q0, np.zeros(3), 0.8)
+    before = log.t <= 0.3 + 1e-12
+    assert np.abs(log.q[before] - q0).max() < 1e-9
+    assert np.abs(log.q[log.t >= 0.35] - q0).max(axis=1).min() > 1e-3
+    inside = (log.t >= 0.3 - 1e-12) & (log.t < 0.5 - 1e-12)
+    np.testing.assert_array_equal(log.tau_d[inside], np.tile(disturbance, (int(inside.sum()), 1)))
+    np.testing.assert_array_equal(log.tau_d[~inside], 0.0)
+    np.testing.assert_array_equal(log.tau_ext, -log.tau_d)
+    # sign convention: the arm starts to move along −M⁻¹ τ_d
+    k = int(np.argmax(log.t > 0.3 + 1e-12)) + 1
+    direction = -np.linalg.solve(planar.terms(q0, np.zeros(3)).M, disturbance)
+    assert log.v[k] @ direction > 0.9 * np.linalg.norm(log.v[k]) * np.linalg.norm(direction)
+    # after the window the arm keeps whatever velocity it has (nothing brings it back)
+    assert np.abs(log.v[log.t > 0.55]).max() > 1e-3
+
+
+def test_logged_point_force_disturbance_matches_disturbance_torque(panda: Robot) -> None:
+    push = PointForce("panda_link7", [0.0, 0.05, 0.1], [0.0, 0.0, -20.0], window=Window(0.0, 0.1, ramp=0.04))
+    sim = Simulator(panda, dt=1e-2, disturbances=[push])
+    log = sim.run(gravity_compensation(panda), panda.neutral(), np.zeros(7), 0.2)
+    for k in (0, 2, 5, 9, 15):
+        np.testing.assert_allclose(log.tau_d[k], sim.disturbance_torque(log.q[k], float(log.t[k])), atol=1e-12)
+    assert np.array_equal(log.tau_d[0], np.zeros(7))  # the ramp starts at zero
+    assert np.abs(log.tau_d[5]).max() > 1.0
+    assert np.array_equal(log.tau_d[12:], np.zeros((8, 7)))
+
+
+# ---------------------------------------------------------------------- saturation
+
+
+def test_torque_saturation_is_applied_and_recorded(planar: Robot) -> None:
+    limits = np.array([50.0, 40.0, 30.0])
+
+    def command(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return np.array([100.0, -10.0, 0.0]) if t < 0.05 else np.array([1.0, 2.0, 3.0])
+
+    log = Simulator(planar, dt=1e-2, torque_limits=limits).run(FnController(command), np.zeros(3), np.zeros(3), 0.1)
+    assert log.saturated.tolist() == [True] * 5 + [False] * 5
+    np.testing.assert_array_equal(log.tau[:5], np.tile([50.0, -10.0, 0.0], (5, 1)))
+    np.testing.assert_array_equal(log.tau_cmd[:5], np.tile([100.0, -10.0, 0.0], (5, 1)))
+    np.testing.assert_array_equal(log.tau[5:], log.tau_cmd[5:])
+    assert log.meta["torque_limits"] == "custom"
+
+
+def test_urdf_torque_limits(panda: Robot) -> None:
+    sim = Simulator(panda, dt=1e-2, torque_limits="urdf")
+    np.testing.assert_array_equal(sim.torque_limits, panda.effort_limits)
+    log = sim.run(FnController(lambda t, q, v: np.full(7, -500.0)), panda.neutral(), np.zeros(7), 0.02)
+    np.testing.assert_array_equal(log.tau, -np.tile(panda.effort_limits, (2, 1)))
+    assert log.saturated.all()
+    tau, saturated = sim.saturate(np.full(7, 1.0))
+    assert not saturated and np.array_equal(tau, np.ones(7))
+
+
+def test_step_saturates_and_matches_a_run(planar: Robot) -> None:
+    sim = Simulator(planar, dt=1e-2, torque_limits=[10.0, 10.0, 10.0])
+    q0, v0 = np.array([0.1, 0.2, 0.3]), np.zeros(3)
+    q1, v1 = sim.step(q0, v0, np.array([1e4, 0.0, 0.0]), 0.0)
+    log = sim.run(FnController(lambda t, q, v: np.array([10.0, 0.0, 0.0])), q0, v0, 0.02)
+    np.testing.assert_array_equal(log.q[1], q1)
+    np.testing.assert_array_equal(log.v[1], v1)
+
+
+# ---------------------------------------------------------------------- divergence
+
+
+def test_huge_torques_diverge_with_a_partial_finite_log(planar: Robot) -> None:
+    controller = FnController(lambda t, q, v: np.array([1e9, -1e9, 1e9]) if t >= 0.05 else np.zeros(3))
+    sim = Simulator(planar, dt=1e-2)
+    with pytest.raises(SimulationDiverged, match=r"v exceeds max_speed at t=0\.06 s") as caught:
+        sim.run(controller, np.zeros(3), np.zeros(3), 1.0)
+    error = caught.value
+    assert error.quantity == "v"
+    assert error.time == pytest.approx(0.06)
+    log = error.log
+    assert isinstance(log, SimLog)
+    assert len(log) == 6 and log.diverged is not None and "max_speed" in log.diverged
+    assert log.meta["diverged"] is True and log.meta["steps"] == 6
+    assert np.isfinite(log.q).all() and np.isfinite(log.v).all() and np.isfinite(log.tau).all()
+
+
+def test_non_finite_state_diverges(planar: Robot) -> None:
+    controller = FnController(lambda t, q, v: np.array([1e300, 1e300, -1e300]))
+    with pytest.raises(SimulationDiverged, match=r"(q|v) not finite at t=0\.01 s") as caught:
+        Simulator(planar, dt=1e-2, max_speed=math.inf).run(controller, np.zeros(3), np.zeros(3), 1.0)
+    assert caught.value.quantity in ("q", "v")
+    assert len(caught.value.log) == 1  # type: ignore[arg-type]
+
+
+def test_non_finite_torque_diverges(planar: Robot) -> None:
+    controller = FnController(lambda t, q, v: np.array([0.0, math.nan, 0.0]) if t > 0.025 else planar.terms(q, v).g)
+    with pytest.raises(SimulationDiverged, match=r"tau not finite at t=0\.03 s \(controller fn") as caught:
+        Simulator(planar, dt=1e-2).run(controller, np.zeros(3), np.zeros(3), 1.0)
+    assert caught.value.quantity == "tau" and caught.value.time == pytest.approx(0.03)
+    log = caught.value.log
+    assert isinstance(log, SimLog) and len(log) == 3 and np.isfinite(log.tau).all()
+
+
+def test_small_max_speed_triggers(planar: Robot) -> None:
+    with pytest.raises(SimulationDiverged, match=r"\|v\[\d\]\| = .* > 0\.5 \(joint joint\d\)"):
+        Simulator(planar, dt=1e-2, max_speed=0.5).run(
+            FnController(lambda t, q, v: np.array([500.0, 0, 0])), np.zeros(3), np.zeros(3), 2.0
+        )
+
+
+# ---------------------------------------------------------------------- run bookkeeping
+
+
+def test_run_rows_reset_meta_and_progress(planar: Robot) -> None:
+    controller = FnController(lambda t, q, v: Command(np.zeros(3), {"t": t, "flag": np.array(t > 0.1)}))
+    fractions: list[float] = []
+    sim = Simulator(planar, dt=0.01, physics_dt=0.005, integrator="euler")
+    log = sim.run(controller, np.zeros(3), np.zeros(3), duration=0.25, t0=1.0, progress=fractions.append)
+    assert len(log) == 25
+    np.testing.assert_allclose(log.t, 1.0 + 0.01 * np.arange(25))
+    assert controller.resets[0][0] == 1.0 and len(controller.resets) == 1
+    np.testing.assert_array_equal(log.diagnostics["t"], log.t)
+    assert log.diagnostics["flag"].dtype == np.bool_
+    assert fractions[0] == 0.0 and fractions[-1] == 1.0 and fractions == sorted(fractions)
+    np.testing.assert_allclose(log.x, np.array([planar.task_position(q) for q in log.q]))
+    assert log.meta["controller"] == "fn" and log.meta["integrator"] == "euler" and log.meta["robot"] == "planar3"
+    assert log.meta["dt"] == 0.01 and log.meta["diverged"] is False and log.diverged is None
+    assert len(sim.run(zero(3), np.zeros(3), np.zeros(3), 0.0)) == 0
+
+
+def test_controller_cannot_corrupt_the_state(planar: Robot) -> None:
+    def vandal(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        q[:] = 100.0
+        v[:] = 100.0
+        return planar.terms(np.array([0.1, 0.2, 0.3]), np.zeros(3)).g
+
+    log = Simulator(planar, dt=1e-2).run(FnController(vandal), np.array([0.1, 0.2, 0.3]), np.zeros(3), 0.05)
+    assert np.abs(log.q - [0.1, 0.2, 0.3]).max() < 1e-9
+
+
+# ---------------------------------------------------------------------- validation
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"dt": 0.0}, r"dt must be a positive, finite number of seconds, got 0.0"),
+        ({"dt": math.nan}, r"dt must be a positive, finite"),
+        ({"dt": "fast"}, r"dt must be a positive number of seconds, got 'fast'"),
+        ({"physics_dt": -1e-3}, r"physics_dt must be a positive, finite"),
+        ({"physics_dt": 3e-3}, r"physics_dt \(0.003 s\) must divide dt \(0.01 s\)"),
+        ({"physics_dt": 0.02}, r"physics_dt \(0.02 s\) must divide dt \(0.01 s\)"),
+        ({"integrator": "verlet"}, r"unknown integrator 'verlet'; choose one of rk4, euler"),
+        ({"torque_limits": [1.0, 2.0]}, r"torque_limits must have 3 entries .* got shape \(2,\)"),
+        ({"torque_limits": [1.0, -2.0, 3.0]}, r"torque_limits must be positive"),
+        ({"torque_limits": [1.0, math.nan, 3.0]}, r"torque_limits must be positive"),
+        ({"torque_limits": "sdf"}, r"torque_limits must be None, 'urdf' or 3 limits, got 'sdf'"),
+        ({"max_speed": 0.0}, r"max_speed must be positive"),
+        ({"max_speed": math.nan}, r"max_speed must be positive"),
+        ({"disturbances": [JointTorque([1.0])]}, r"torque has 1 entries but planar3 has 3 joints"),
+        (
+            {"disturbances": [PointForce("hand", [0, 0, 0], [1, 0, 0])]},
+            r"unknown link 'hand' in planar3; links: base",
+        ),
+    ],
+)
+def test_simulator_validation(planar: Robot, kwargs: dict[str, Any], match: str) -> None:
+    settings: dict[str, Any] = {"dt": 0.01, **kwargs}
+    with pytest.raises(SimulationError, match=match):
+        Simulator(planar, **settings)
+
+
+def test_physics_dt_within_tolerance_is_accepted(planar: Robot) -> None:
+    sim = Simulator(planar, dt=0.01, physics_dt=0.01 / 3)
+    assert sim.substeps == 3
+    assert Simulator(planar, dt=0.003, physics_dt=0.001).substeps == 3  # 0.003 / 0.001 = 2.9999999999999996
+
+
+def test_urdf_limits_must_be_positive(planar: Robot) -> None:
+    robot = planar.copy()
+    robot.model.effortLimit = np.array([10.0, 0.0, 10.0])
+    with pytest.raises(SimulationError, match=r"no positive effort limit for joints joint2"):
+        Simulator(robot, dt=0.01, torque_limits="urdf")
+
+
+def test_run_validation(planar: Robot) -> None:
+    sim = Simulator(planar, dt=0.01)
+    with pytest.raises(SimulationError, match=r"q0 must have shape \(3,\) and v0 shape \(3,\) for planar3"):
+        sim.run(zero(3), np.zeros(2), np.zeros(3), 1.0)
+    with pytest.raises(SimulationError, match=r"v0 must be finite"):
+        sim.run(zero(3), np.zeros(3), np.array([0, math.inf, 0]), 1.0)
+    with pytest.raises(SimulationError, match=r"duration must be a finite number of seconds >= 0, got -1.0"):
+        sim.run(zero(3), np.zeros(3), np.zeros(3), -1.0)
+    with pytest.raises(SimulationError, match=r"t0 must be finite"):
+        sim.run(zero(3), np.zeros(3), np.zeros(3), 1.0, t0=math.nan)
+    with pytest.raises(SimulationError, match=r"controller fn returned tau of shape \(2,\) at t=0 s; expected \(3,\)"):
+        sim.run(FnController(lambda t, q, v: np.zeros(2)), np.zeros(3), np.zeros(3), 1.0)
+    with pytest.raises(SimulationError, match=r"tau must have shape \(3,\)"):
+        sim.step(np.zeros(3), np.zeros(3), np.zeros(4))
+
+
+def test_changing_diagnostics_are_rejected(planar: Robot) -> None:
+    sim = Simulator(planar, dt=0.01)
+
+    def keys(t: float, q: np.ndarray, v: np.ndarray) -> Command:
+        return Command(np.zeros(3), {"a": 1.0} if t < 0.02 else {"b": 1.0})
+
+    with pytest.raises(
+        SimulationError, match=r"changed its diagnostics keys at t=0.02 s \(new: \['b'\], missing: \['a'\]\)"
+    ):
+        sim.run(FnController(keys), np.zeros(3), np.zeros(3), 1.0)
+
+    def shapes(t: float, q: np.ndarray, v: np.ndarray) -> Command:
+        return Command(np.zeros(3), {"a": np.zeros(2) if t < 0.02 else np.zeros(3)})
+
+    with pytest.raises(SimulationError, match=r"diagnostic 'a' has shape \(3,\) at t=0.02 s, was \(2,\)"):
+        sim.run(FnController(shapes), np.zeros(3), np.zeros(3), 1.0)
+
+
+# ---------------------------------------------------------------------- logs and atomic files
+
+
+def _sample_log() -> SimLog:
+    rng = np.random.default_rng(11)
+    K = 7
+    return SimLog(
+        t=np.arange(K, dtype=float) * 0.01,
+        q=rng.normal(size=(K, 3)),
+        v=rng.normal(size=(K, 3)),
+        tau=rng.normal(size=(K, 3)),
+        tau_cmd=rng.normal(size=(K, 3)),
+        tau_d=rng.normal(size=(K, 3)),
+        x=rng.normal(size=(K, 2)),
+        saturated=rng.random(K) > 0.5,
+        diagnostics={"rho": rng.normal(size=(K, 2)), "inside": rng.random(K) > 0.2, "V": rng.normal(size=K)},
+        meta={
+            "robot": "planar3",
+            "dt": 0.01,
+            "steps": K,
+            "diverged": True,
+            "max_speed": math.inf,
+            "note": "é",
+        },
+        diverged="v not finite at t=0.07 s",
+    )
+
+
+def _assert_same(a: SimLog, b: SimLog) -> None:
+    for name in ("t", "q", "v", "tau", "tau_cmd", "tau_d", "x", "saturated"):
+        left, right = getattr(a, name), getattr(b, name)
+        assert left.dtype == right.dtype and np.array_equal(left, right), name
+    assert a.diagnostics.keys() == b.diagnostics.keys()
+    for key in a.diagnostics:
+        assert a.diagnostics[key].dtype == b.diagnostics[key].dtype
+        assert np.array_equal(a.diagnostics[key], b.diagnostics[key]), key
+    assert a.meta == b.meta and all(type(a.meta[k]) is type(b.meta[k]) for k in a.meta)
+    assert a.diverged == b.diverged
+
+
+def test_simlog_round_trip(tmp_path: Path, planar: Robot) -> None:
+    log = _sample_log()
+    path = tmp_path / "run.npz"
+    log.save(path)
+    _assert_same(log, SimLog.load(path))
+    assert sorted(os.listdir(tmp_path)) == ["run.npz"]
+    # a real run, with diverged=None
+    run = Simulator(planar, dt=0.01).run(
+        FnController(lambda t, q, v: Command(np.zeros(3), {"e": np.ones(2) * t})),
+        np.zeros(3),
+        np.zeros(3),
+        0.05,
+    )
+    run.save(tmp_path / "real.npz")
+    loaded = SimLog.load(tmp_path / "real.npz")
+    _assert_same(run, loaded)
+    assert loaded.diverged is None
+    np.testing.assert_array_equal(loaded.tau_ext, -run.tau_d)
+
+
+def test_simlog_rejects_inconsistent_rows_and_foreign_files(tmp_path: Path) -> None:
+    log = _sample_log()
+    with pytest.raises(SimulationError, match=r"SimLog.q must have 7 rows and 2 dimensions, got shape \(6, 3\)"):
+        SimLog(**{**log.__dict__, "q": log.q[:6]})
+    with pytest.raises(SimulationError, match=r"diagnostic 'rho' must have 7 rows"):
+        SimLog(**{**log.__dict__, "diagnostics": {"rho": np.zeros((3, 2))}})
+    with pytest.raises(SimulationError, match=r"meta 'bad' must be a str, float, int or bool, got list"):
+        SimLog(**{**log.__dict__, "meta": {"bad": [1, 2]}})
+    np.savez(tmp_path / "other.npz", t=np.zeros(3))
+    with pytest.raises(SimulationError, match=r"other.npz is not a SimLog file: missing q, v"):
+        SimLog.load(tmp_path / "other.npz")
+
+
+def test_failed_atomic_write_keeps_the_old_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    path = tmp_path / "data.bin"
+    atomic_write_bytes(path, b"old content")
+    with pytest.raises(RuntimeError, match="boom"), atomic_open(path) as file:
+        file.write(b"new half")
+        raise RuntimeError("boom")
+    assert path.read_bytes() == b"old content"
+    assert os.listdir(tmp_path) == ["data.bin"]
+    # a log whose save fails halfway leaves the previous log intact
+    log = _sample_log()
+    log_path = tmp_path / "log.npz"
+    log.save(log_path)
+    broken = SimLog(**{**log.__dict__, "diagnostics": {"bad": np.array([object()] * 7)}})
+    with pytest.raises(SimulationError, match=r"SimLog 'diag_bad' holds Python objects"):
+        broken.save(log_path)
+
+    def half_write(file: Any, **arrays: Any) -> None:
+        file.write(b"PK\x03\x04 partial zip")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(np, "savez_compressed", half_write)
+    with pytest.raises(OSError, match="disk full"):
+        _sample_log().save(log_path)
+    monkeypatch.undo()
+    _assert_same(log, SimLog.load(log_path))
+    assert sorted(os.listdir(tmp_path)) == ["data.bin", "log.npz"]
+
+
+def test_atomic_text_mode_and_errors(tmp_path: Path) -> None:
+    path = tmp_path / "metrics.json"
+    with atomic_open(path, "w") as file:
+        file.write('{"ρ": 1}\n')
+    assert path.read_text(encoding="utf-8") == '{"ρ": 1}\n'
+    with pytest.raises(ValueError, match=r"mode must be 'wb' or 'w'"), atomic_open(path, "a"):  # type: ignore[call-overload]
+        pass
+    with pytest.raises(FileNotFoundError):
+        atomic_write_bytes(tmp_path / "missing" / "x.bin", b"")
+    assert sorted(os.listdir(tmp_path)) == ["metrics.json"]
+
+
+# ---------------------------------------------------------------------- smoke test on every arm
+
+
+def _arms() -> list[Any]:
+    arms: list[Any] = [pytest.param(("urdf", path), id=path.stem) for path in URDFS]
+    arms.append(pytest.param(("example", "panda"), id="panda"))
+    return arms
+
+
+@pytest.mark.parametrize("arm", _arms())
+def test_every_arm_simulates_random_torques(arm: tuple[str, Any]) -> None:
+    kind, where = arm
+    robot = (
+        Robot.from_urdf(where, ee_frame="ee", task="xy") if kind == "urdf" else Robot.from_example(where, task="xyz")
+    )
+    rng = np.random.default_rng(2024)
+    limits = robot.effort_limits
+    amplitude = 0.05 * np.where(np.isfinite(limits) & (limits > 0), limits, 100.0)
+    phases = rng.uniform(0.0, 2 * np.pi, (3, robot.nv))
+    frequencies = rng.uniform(0.5, 4.0, (3, robot.nv))
+
+    def torque(t: float, q: np.ndarray, v: np.ndarray) -> Command:
+        wobble = amplitude * np.sin(2 * np.pi * frequencies * t + phases).sum(axis=0) / 3.0
+        gravity = pin.computeGeneralizedGravity(robot.model, robot.data, q)
+        return Command(gravity + wobble)
+
+    q0 = robot.neutral()
+    sim = Simulator(robot, dt=2e-3, torque_limits="urdf")
+    log = sim.run(FnController(torque), q0, np.zeros(robot.nv), duration=1.0)
+    assert len(log) == 500
+    for name in ("q", "v", "tau", "x"):
+        assert np.isfinite(getattr(log, name)).all(), name
+    assert np.abs(log.q - q0).max() > 1e-3  # it moved
