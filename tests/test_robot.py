@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import PANDA_READY, PLANAR_URDF
 
+from conftest import PANDA_READY, PLANAR_URDF
 from nsppc import Robot, RobotModelError, URDFError
 
 LENGTHS = np.array([1.6, 1.3, 0.7])
@@ -141,7 +141,9 @@ def test_non_redundant_task_says_so() -> None:
 def test_unknown_task_and_unknown_example() -> None:
     with pytest.raises(RobotModelError, match=r"unknown task 'xz'; choose one of xy, xyz, pose"):
         Robot.from_urdf(PLANAR_URDF, "ee", "xz")  # type: ignore[arg-type]
-    with pytest.raises(RobotModelError, match=r"unknown example robot 'pandaa' \(did you mean 'panda'\?\); examples include: a1"):
+    with pytest.raises(
+        RobotModelError, match=r"unknown example robot 'pandaa' \(did you mean 'panda'\?\); examples include: a1"
+    ):
         Robot.from_example("pandaa")
 
 

@@ -14,7 +14,11 @@ from .errors import (
     SimulationError,
     URDFError,
 )
+from .funnel import Funnel, FunnelSpec
+from .nullspace import Decomposition, NullSpaceBasis, SingularityDamping
+from .ppc import PPCController, PPCParams
 from .protocol import Command, Controller, controller_factory, controller_types, register_controller
+from .reference import RefSample, Setpoints, Trajectory
 from .robot import Robot, Terms
 
 __all__ = [
@@ -22,13 +26,23 @@ __all__ = [
     "ConfigError",
     "Controller",
     "ControllerError",
+    "Decomposition",
+    "Funnel",
     "FunnelError",
+    "FunnelSpec",
     "NsppcError",
+    "NullSpaceBasis",
+    "PPCController",
+    "PPCParams",
+    "RefSample",
     "Robot",
     "RobotModelError",
+    "Setpoints",
     "SimulationDiverged",
     "SimulationError",
+    "SingularityDamping",
     "Terms",
+    "Trajectory",
     "URDFError",
     "controller_factory",
     "controller_types",

@@ -196,7 +196,8 @@ class Robot:
         names = sorted(erd.robots_loader.ROBOTS)
         if name not in names:
             raise RobotModelError(
-                f"unknown example robot {name!r}{did_you_mean(name, names)}; examples include: {list_choices(names, 15)}"
+                f"unknown example robot {name!r}{did_you_mean(name, names)}; "
+                f"examples include: {list_choices(names, 15)}"
             )
         default_frame, default_locked = EXAMPLE_DEFAULTS.get(name, (None, ()))
         frame = ee_frame if ee_frame is not None else default_frame

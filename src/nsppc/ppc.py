@@ -1,0 +1,335 @@
+"""Null-space prescribed-performance control (PPC) with a disturbance observer.
+
+The controller of the paper, derived again and checked (``docs/derivation.md``). Per control step, for the
+measured state ``(q, q̇)``:
+
+1. task error ``e``, ``ė`` against the reference, and the funnel ``ρ`` (eq. 19), ``ξ = L(e/ρ)`` (eqs. 22–23);
+2. desired error velocity ``ė_d = e ρ̇/ρ − k1 ρ ξ`` (eq. 28, sign of ``k1`` corrected) and ``z = ė − ė_d`` (eq. 25);
+3. task acceleration ``ë_c = ė̇_d − Mx⁻¹((Cx + Kp) z + L̇ P ξ/ρ) + J M⁻¹ τ̂`` (eq. 26 with the ``L̇ξ/ρ`` sign and
+   the observer term corrected, ``Cx = ½ Ṁx``);
+4. null-space acceleration ``λ̇_c = −Mλ⁻¹((Cλ + Kλ) λ + Zᵀ Kv q̃)`` (eq. 32 corrected, ``Cλ = ½ Ṁλ``, λ_d = 0);
+5. ``q̈_c = J#(ë_c − b) + Z(λ̇_c − Ż# q̇)`` (eq. 17) and ``τ = M q̈_c + C q̇ + g`` (eq. 11 without ``τ_d``).
+
+The closed loop is ``Mx ż = −(½Ṁx + Kp) z − L̇Pξ/ρ + J#ᵀ τ̃`` and ``ξ̇ = L̇ z/ρ − k1 L̇ ξ``, with Lyapunov function
+``V = ½ ξᵀPξ + ½ zᵀ Mx z + ½ τ̃ᵀ Γ τ̃`` and ``V̇ = −zᵀ Kp z − k1 ξᵀ P L̇ ξ`` for a constant ``τ_d``. The
+weights ``P`` (diagonal, constant between resets) generalise the paper's ``V1 = ½ ξᵀξ`` (eq. 34, ``P = I``) so
+that the barrier's stiffness can follow the task inertia: with ``P = I`` an arm with a light wrist gets a barrier
+stiffer than a 1 ms loop can hold on its orientation rows (the Panda's pose task diverges within 0.1 s).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .errors import ControllerError, list_choices
+from .funnel import Funnel, FunnelSpec
+from .nullspace import Decomposition, NullSpaceBasis, SingularityDamping
+from .observers import OBSERVERS, AdaptiveObserver, DisturbanceObserver, MomentumObserver, NoObserver
+from .protocol import Command, check_measured_state, register_controller
+from .reference import Plan, Reference
+from .robot import Robot
+from .task import task_error
+
+FloatArray = np.ndarray[Any, np.dtype[np.float64]]
+Gain = float | tuple[float, ...] | tuple[tuple[float, ...], ...]
+
+
+def gain_matrix(value: Gain | FloatArray, size: int, name: str) -> FloatArray:
+    """A symmetric positive definite gain matrix from a scalar, a diagonal or a full matrix.
+
+    Raises:
+        ControllerError: Wrong size, not finite, not symmetric or not positive definite.
+    """
+    array = np.asarray(value, dtype=float)
+    if array.ndim == 0:
+        matrix = float(array) * np.eye(size)
+    elif array.shape == (size,):
+        matrix = np.diag(array)
+    elif array.shape == (size, size):
+        matrix = array
+    else:
+        raise ControllerError(f"{name} must be a scalar, {size} diagonal entries or {size}x{size}, got {array.shape}")
+    if not np.all(np.isfinite(matrix)):
+        raise ControllerError(f"{name} must be finite, got {matrix.tolist()}")
+    if not np.allclose(matrix, matrix.T, rtol=1e-9, atol=1e-12):
+        raise ControllerError(f"{name} must be symmetric, got {matrix.tolist()}")
+    eigenvalues = np.linalg.eigvalsh(matrix)
+    if eigenvalues[0] <= 0:
+        raise ControllerError(f"{name} must be positive definite, its eigenvalues are {eigenvalues.tolist()}")
+    return matrix
+
+
+def _diagonal_gain(value: Gain, size: int, name: str) -> FloatArray:
+    """Positive weights from one value or ``size`` values (a diagonal gain kept as a vector)."""
+    array = np.asarray(value, dtype=float)
+    if array.ndim > 1:
+        raise ControllerError(f"{name} must be one value or {size} values (a diagonal), got shape {array.shape}")
+    return np.diag(gain_matrix(array, size, name)).copy()
+
+
+def _positive(value: float, name: str, unit: str) -> None:
+    if not (np.isfinite(value) and value > 0):
+        raise ControllerError(f"{name} must be > 0 {unit}, got {value}")
+
+
+@dataclass(frozen=True)
+class PPCParams:
+    """Gains and funnel of :class:`PPCController`. Defaults work on the planar arm and the Panda.
+
+    Gains that multiply an inertia are given as rates or natural frequencies and turned into matrices from the
+    robot's inertias at run time, so one default serves arms whose inertias differ by orders of magnitude.
+
+    Attributes:
+        funnel: The task funnel. Its ``rho_inf`` and ``rho0`` apply to position rows [m]; for the pose task give
+            6 entries, or one entry for the position rows and :attr:`orientation_rho_inf` for the rotation rows.
+        orientation_rho_inf: ρ∞ of the orientation rows of the pose task when ``funnel.rho_inf`` is one value
+            [rad].
+        k1: Convergence rate of the transformed error (eq. 28) [1/s].
+        barrier_weight: Weights ``P`` (one per task row, or one value) of ``V1 = ½ ξᵀ P ξ`` (eq. 34 has ``P = I``),
+            which scale the funnel's barrier force ``L̇ P ξ / ρ`` [N m or N m rad]; ``None`` chooses
+            ``P_i = (barrier_frequency · ρ∞_i / L̇(0))² / (J M⁻¹ Jᵀ)_ii`` at ``q0``, so that the barrier's stiffness
+            near zero error at ``ρ = ρ∞`` is ``barrier_frequency²`` times the task inertia on every arm.
+        barrier_frequency: Natural frequency of the inertia-scaled barrier [rad/s].
+        kp: Task damping ``Kp`` (eq. 26) as a scalar, diagonal or matrix [N s/m]; ``None`` uses
+            ``Kp = kp_rate · Mx(q)`` at each step.
+        kp_rate: Rate of the inertia-scaled ``Kp`` [1/s].
+        observer: ``"adaptive"`` (eq. 31), ``"momentum"`` (generalized momentum) or ``"none"``.
+        gamma: The adaptive observer's ``Γ`` (eq. 31) as scalar, diagonal or matrix; ``None`` uses
+            ``Γ⁻¹ = observer_rate · M(q0)`` at reset.
+        observer_rate: Rate of the inertia-scaled adaptive observer [1/s].
+        momentum_gain: Rate ``K_O`` of the momentum observer [1/s].
+        null_frequency: Natural frequency of the null-space posture spring [rad/s]: ``Kv = ω² M(q_d)``.
+        null_damping: Damping ratio of the null space: ``Kλ = 2 ζ ω Mλ(q)``.
+        kv: Joint stiffness ``Kv`` (eq. 32) [N m/rad] overriding :attr:`null_frequency`.
+        klam: Null-space damping ``Kλ`` (eq. 32) overriding :attr:`null_damping` (r×r).
+        posture: Desired posture ``q_d`` of the null-space spring; ``None`` uses the configuration at reset.
+        singularity: Damping of the inverses near singular configurations.
+    """
+
+    funnel: FunnelSpec = field(default_factory=FunnelSpec)
+    orientation_rho_inf: float = 0.05
+    k1: float = 10.0
+    barrier_weight: Gain | None = None
+    barrier_frequency: float = 100.0
+    kp: Gain | None = None
+    kp_rate: float = 20.0
+    observer: str = "adaptive"
+    gamma: Gain | None = None
+    observer_rate: float = 300.0
+    momentum_gain: float = 50.0
+    null_frequency: float = 8.0
+    null_damping: float = 1.0
+    kv: Gain | None = None
+    klam: Gain | None = None
+    posture: tuple[float, ...] | None = None
+    singularity: SingularityDamping = field(default_factory=SingularityDamping)
+
+    def __post_init__(self) -> None:
+        _positive(self.k1, "k1", "[1/s]")
+        _positive(self.kp_rate, "kp_rate", "[1/s]")
+        _positive(self.barrier_frequency, "barrier_frequency", "[rad/s]")
+        _positive(self.observer_rate, "observer_rate", "[1/s]")
+        _positive(self.momentum_gain, "momentum_gain", "[1/s]")
+        _positive(self.null_frequency, "null_frequency", "[rad/s]")
+        _positive(self.null_damping, "null_damping", "[-]")
+        _positive(self.orientation_rho_inf, "orientation_rho_inf", "[rad]")
+        if self.observer not in OBSERVERS:
+            raise ControllerError(f"unknown observer {self.observer!r}; choose one of {list_choices(OBSERVERS)}")
+
+
+def _task_funnel(spec: FunnelSpec, robot: Robot, orientation_rho_inf: float) -> FunnelSpec:
+    """The funnel spec with one ρ∞ per task row (orientation rows of the pose task get their own)."""
+    if robot.task != "pose" or np.size(spec.rho_inf) != 1:
+        return spec
+    rho = float(np.asarray(spec.rho_inf))
+    rho0 = spec.rho0
+    if rho0 is not None and np.size(rho0) == 1:
+        raise ControllerError("for the pose task give funnel rho0 as 6 values (3 position [m], 3 rotation [rad])")
+    return FunnelSpec(
+        rho_inf=(rho, rho, rho, orientation_rho_inf, orientation_rho_inf, orientation_rho_inf),
+        decay=spec.decay,
+        delta=spec.delta,
+        rho0=rho0,
+        rho0_margin=spec.rho0_margin,
+    )
+
+
+class PPCController:
+    """Null-space prescribed-performance controller (a :class:`nsppc.protocol.Controller`).
+
+    Args:
+        robot: The controller's model of the robot (its own ``Data`` is used for the terms).
+        reference: Set points or a trajectory for the end effector.
+        params: Gains and funnel.
+
+    Diagnostics of each step: ``e``, ``rho``, ``lower``, ``upper``, ``xi``, ``z``, ``lam``, ``tau_hat`` (the
+    observer's ``τ̂_d``), ``task_force_hat`` (``J#ᵀ τ̂``, the estimate's task-space force), ``margin`` (smallest
+    distance to a funnel bound divided by ρ), ``inside`` (1.0 or 0.0), ``V`` (``½ξᵀPξ + ½zᵀMx z``, the task
+    Lyapunov terms the controller can compute; add ``½ τ̃ᵀ Γ τ̃`` with the true ``τ_d`` for the full function),
+    ``V_null`` (``½λᵀMλλ + ½q̃ᵀKv q̃``), ``sigma_min`` (of ``J``), ``singular`` (1.0 when the inverses are damped),
+    ``segment`` (index of the current set point).
+    """
+
+    name = "ppc"
+
+    def __init__(self, robot: Robot, reference: Reference, params: PPCParams | None = None) -> None:
+        self.robot = robot
+        self.reference = reference
+        self.params = params or PPCParams()
+        p = self.params
+        n, m = robot.nv, robot.task_dim
+        self.funnel_spec = _task_funnel(p.funnel, robot, p.orientation_rho_inf)
+        self._kp = None if p.kp is None else gain_matrix(p.kp, m, "kp")
+        self._barrier_fixed = (
+            None if p.barrier_weight is None else _diagonal_gain(p.barrier_weight, m, "barrier_weight")
+        )
+        self.P = np.ones(m)
+        self._kv_fixed = None if p.kv is None else gain_matrix(p.kv, n, "kv")
+        self._klam = None if p.klam is None else gain_matrix(p.klam, n - m, "klam")
+        self._gamma_inv_fixed: FloatArray | None = (
+            None if p.gamma is None else np.array(np.linalg.inv(gain_matrix(p.gamma, n, "gamma")), dtype=np.float64)
+        )
+        if p.posture is not None and len(p.posture) != robot.nq:
+            raise ControllerError(f"posture must have {robot.nq} entries, got {len(p.posture)}")
+        self.basis = NullSpaceBasis(p.singularity)
+        self.plan: Plan | None = None
+        self.funnel: Funnel | None = None
+        self.observer: DisturbanceObserver = NoObserver(n)
+        self.Gamma_inv: FloatArray | None = None
+        self.Kv = np.zeros((n, n))
+        self.posture = np.zeros(robot.nq)
+        self._next_restart = 0
+        self._segment = -1
+        self._t_previous: float | None = None
+        self._tau_previous = np.zeros(n)
+
+    def reset(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Start at time ``t`` [s] from the measured state: plans the reference from the current pose."""
+        check_measured_state(q, v, t)
+        self.robot.check_state(q, v)
+        p = self.params
+        terms = self.robot.terms(q, v)
+        rotation = terms.rotation if self.robot.task == "pose" else None
+        self.plan = self.reference.plan(t, terms.x, rotation)
+        self.posture = np.array(p.posture if p.posture is not None else q, dtype=float)
+        if self._kv_fixed is not None:
+            self.Kv = self._kv_fixed
+        else:
+            M_posture = self.robot.terms(self.posture, np.zeros(self.robot.nv)).M
+            self.Kv = p.null_frequency**2 * M_posture
+        if self._barrier_fixed is not None:
+            self.P = self._barrier_fixed
+        else:
+            # 1 / (J M⁻¹ Jᵀ)_ii is the inertia felt along task row i when the other rows are free (<= Mx_ii).
+            row_inertia = 1.0 / np.diag(terms.J @ terms.Minv @ terms.J.T)
+            rho_inf = np.broadcast_to(np.asarray(self.funnel_spec.rho_inf, dtype=float), (self.robot.task_dim,))
+            slope0 = (1.0 + self.funnel_spec.delta) / self.funnel_spec.delta
+            self.P = row_inertia * (p.barrier_frequency * rho_inf / slope0) ** 2
+        self.basis.reset()
+        if p.observer == "adaptive":
+            Gamma_inv: FloatArray = (
+                self._gamma_inv_fixed
+                if self._gamma_inv_fixed is not None
+                else np.array(p.observer_rate * terms.M, dtype=np.float64)
+            )
+            self.Gamma_inv = Gamma_inv
+            self.observer = AdaptiveObserver(Gamma_inv)
+        elif p.observer == "momentum":
+            self.observer = MomentumObserver(p.momentum_gain, self.robot.nv)
+        else:
+            self.observer = NoObserver(self.robot.nv)
+        self.observer.reset(terms)
+        self.funnel = None
+        self._next_restart = 0
+        self._segment = -1
+        self._t_previous = None
+        self._tau_previous = np.zeros(self.robot.nv)
+
+    def compute(self, t: float, q: FloatArray, v: FloatArray) -> Command:
+        """The torque for the measured state ``(q, v)`` at time ``t`` [s].
+
+        Raises:
+            ControllerError: Not reset, or the measured state is not finite.
+        """
+        if self.plan is None:
+            raise ControllerError("PPCController.compute called before reset")
+        check_measured_state(q, v, t)
+        p = self.params
+        terms = self.robot.terms(q, v)
+        ref = self.plan.sample(t)
+        err = task_error(terms, ref)
+        restarts = self.plan.restarts
+        while self._next_restart < len(restarts) and t >= restarts[self._next_restart] - 1e-9:
+            self.funnel = self.funnel_spec.start(t, err.e)  # eq. (19) restarts at each new set point
+            self._segment = self._next_restart
+            self._next_restart += 1
+        if self.funnel is None:
+            raise ControllerError(f"compute at t={t:.6g} s is before the reference starts at {restarts[0]:.6g} s")
+        funnel = self.funnel
+
+        e, edot = err.e, err.edot
+        rho, rho_dot, rho_ddot = funnel.rho(t)
+        xi, slope, margin, inside = funnel.transform(e, rho)
+        k1 = p.k1
+        ratio = rho_dot / rho
+        # eq. (28) with −k1 (the printed +k1 drives the error out of the funnel)
+        edot_d = e * ratio - k1 * rho * xi
+        xi_dot = slope * (edot - e * ratio) / rho  # eq. (24)
+        edot_d_dot = edot * ratio + e * (rho_ddot / rho - ratio**2) - k1 * rho_dot * xi - k1 * rho * xi_dot
+        z = edot - edot_d  # eq. (25)
+
+        Mdot = terms.C + terms.C.T
+        dec: Decomposition = self.basis.decompose(terms.M, terms.Minv, Mdot, err.J, err.Jdot, terms.v)
+        Kp = self._kp if self._kp is not None else p.kp_rate * dec.Mx
+
+        if self._t_previous is not None:
+            self.observer.update(t - self._t_previous, terms, dec.Jsharp, z, self._tau_previous)
+        tau_hat = self.observer.estimate
+        task_force_hat = dec.Jsharp.T @ tau_hat  # J#ᵀ τ̂ = Mx J M⁻¹ τ̂
+
+        # Mx (ë_c − b), eq. (26) corrected: −L̇ξ/ρ (not +) and J M⁻¹ τ̂ (not J#ᵀ τ̂) in ë_c.
+        barrier = slope * self.P * xi / rho
+        force = dec.Mx @ (edot_d_dot - err.bias) - (0.5 * dec.Mx_dot + Kp) @ z - barrier + task_force_hat
+
+        # eq. (32) corrected: Mλ λ̇_c = −(Cλ + Kλ) λ − Zᵀ Kv q̃, with Mλ = ZᵀMZ and Cλ = ½ Ṁλ.
+        q_tilde = self.robot.difference(self.posture, q)
+        Klam = self._klam if self._klam is not None else 2.0 * p.null_damping * p.null_frequency * dec.Mlam
+        null_momentum_rate = -(0.5 * dec.Mlam_dot + Klam) @ dec.lam - dec.Z.T @ (self.Kv @ q_tilde)
+        lam_dot_c = dec.Mlam_inv @ null_momentum_rate
+
+        # τ = M q̈_c + C q̇ + g with q̈_c of eq. (17); M J# = Jᵀ Mx.
+        tau = err.J.T @ force + terms.M @ (dec.Z @ (lam_dot_c - dec.Zsharp_dot_v)) + terms.C @ v + terms.g
+
+        self._t_previous = t
+        self._tau_previous = tau
+        lower, upper = funnel.bounds(rho)
+        V = 0.5 * float(xi @ (self.P * xi)) + 0.5 * float(z @ dec.Mx @ z)
+        V_null = 0.5 * float(dec.lam @ dec.Mlam @ dec.lam) + 0.5 * float(q_tilde @ self.Kv @ q_tilde)
+        diagnostics: dict[str, FloatArray | float] = {
+            "e": e,
+            "rho": rho,
+            "lower": lower,
+            "upper": upper,
+            "xi": xi,
+            "z": z,
+            "lam": dec.lam,
+            "tau_hat": tau_hat,
+            "task_force_hat": task_force_hat,
+            "margin": float(np.min(margin)),
+            "inside": 1.0 if inside else 0.0,
+            "V": V,
+            "V_null": V_null,
+            "sigma_min": dec.sigma_min,
+            "singular": 1.0 if dec.damping > 0 else 0.0,
+            "segment": float(self._segment),
+        }
+        return Command(tau=tau, diagnostics=diagnostics)
+
+
+@register_controller("ppc")
+def make_ppc(robot: Robot, reference: Reference, params: PPCParams | None = None) -> PPCController:
+    """Registry factory of :class:`PPCController`."""
+    return PPCController(robot, reference, params)
