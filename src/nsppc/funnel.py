@@ -16,6 +16,7 @@ Departures from the paper, each checked in ``tests/test_funnel.py``:
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -63,11 +64,34 @@ class FunnelSpec:
             if not np.all(np.isfinite(rho0)) or np.any(rho0 <= 0):
                 raise FunnelError(f"funnel rho0 must be positive, got {self.rho0}")
 
-    def start(self, t0: float, e0: FloatArray) -> Funnel:
-        """Start a funnel at time ``t0`` [s] around the error ``e0``.
+    def for_task(self, task_dim: int, orientation_rho_inf: float) -> FunnelSpec:
+        """This spec with one ρ∞ per row of a task of dimension ``task_dim``.
+
+        For the 6-D pose task a single ``rho_inf`` applies to the three position rows [m] and
+        ``orientation_rho_inf`` to the three orientation rows [rad]; other specs are returned unchanged.
 
         Raises:
-            FunnelError: A fixed ρ0 does not exceed the error, or ρ0 is smaller than ρ∞.
+            FunnelError: A single fixed ``rho0`` for the pose task (its rows have different units).
+        """
+        if task_dim != 6 or np.size(self.rho_inf) != 1:
+            return self
+        if self.rho0 is not None and np.size(self.rho0) == 1:
+            raise FunnelError("for the pose task give funnel rho0 as 6 values (3 position [m], 3 rotation [rad])")
+        rho = float(np.asarray(self.rho_inf))
+        r = float(orientation_rho_inf)
+        return dataclasses.replace(self, rho_inf=(rho, rho, rho, r, r, r))
+
+    def start(self, t0: float, e0: FloatArray, strict: bool = True) -> Funnel:
+        """Start a funnel at time ``t0`` [s] around the error ``e0``.
+
+        Args:
+            t0: Start time [s].
+            e0: Error at the start.
+            strict: Refuse a fixed ρ0 that does not exceed the error (a controller must); ``False`` starts the
+                funnel anyway, already violated (for judging a run that started outside it).
+
+        Raises:
+            FunnelError: A fixed ρ0 does not exceed the error (with ``strict``), or ρ0 is smaller than ρ∞.
         """
         m = len(e0)
         rho_inf = _per_component(self.rho_inf, m, "rho_inf")
@@ -76,7 +100,7 @@ class FunnelSpec:
         else:
             rho0 = _per_component(self.rho0, m, "rho0")
             too_small = np.abs(e0) >= rho0
-            if np.any(too_small):
+            if strict and np.any(too_small):
                 i = int(np.flatnonzero(too_small)[0])
                 raise FunnelError(
                     f"funnel rho0={rho0[i]:.6g} is too small for error component {i} at t={t0:.6g} s: "

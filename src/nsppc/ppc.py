@@ -62,6 +62,24 @@ def gain_matrix(value: Gain | FloatArray, size: int, name: str) -> FloatArray:
     return matrix
 
 
+def check_gain(value: Gain | None, name: str) -> None:
+    """Check a gain whose size is only known with the robot: a positive scalar, positive diagonal, or SPD matrix.
+
+    Raises:
+        ControllerError: Not finite, not positive, not square, not symmetric or not positive definite.
+    """
+    if value is None:
+        return
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ControllerError(f"{name} must be a number, a list of numbers or a matrix, got {value!r}") from None
+    if array.ndim > 2 or (array.ndim == 2 and array.shape[0] != array.shape[1]):
+        raise ControllerError(f"{name} must be a scalar, a diagonal or a square matrix, got shape {array.shape}")
+    size = 1 if array.ndim == 0 else array.shape[0]
+    gain_matrix(array, size, name)
+
+
 def _diagonal_gain(value: Gain, size: int, name: str) -> FloatArray:
     """Positive weights from one value or ``size`` values (a diagonal gain kept as a vector)."""
     array = np.asarray(value, dtype=float)
@@ -118,7 +136,7 @@ class PPCParams:
     kp_rate: float = 20.0
     observer: str = "adaptive"
     gamma: Gain | None = None
-    observer_rate: float = 300.0
+    observer_rate: float = 1000.0
     momentum_gain: float = 50.0
     null_frequency: float = 8.0
     null_damping: float = 1.0
@@ -136,25 +154,12 @@ class PPCParams:
         _positive(self.null_frequency, "null_frequency", "[rad/s]")
         _positive(self.null_damping, "null_damping", "[-]")
         _positive(self.orientation_rho_inf, "orientation_rho_inf", "[rad]")
+        for name in ("kp", "gamma", "kv", "klam", "barrier_weight"):
+            check_gain(getattr(self, name), name)
+        if self.barrier_weight is not None and np.ndim(self.barrier_weight) > 1:
+            raise ControllerError("barrier_weight must be one value or one per task row (a diagonal)")
         if self.observer not in OBSERVERS:
             raise ControllerError(f"unknown observer {self.observer!r}; choose one of {list_choices(OBSERVERS)}")
-
-
-def _task_funnel(spec: FunnelSpec, robot: Robot, orientation_rho_inf: float) -> FunnelSpec:
-    """The funnel spec with one ρ∞ per task row (orientation rows of the pose task get their own)."""
-    if robot.task != "pose" or np.size(spec.rho_inf) != 1:
-        return spec
-    rho = float(np.asarray(spec.rho_inf))
-    rho0 = spec.rho0
-    if rho0 is not None and np.size(rho0) == 1:
-        raise ControllerError("for the pose task give funnel rho0 as 6 values (3 position [m], 3 rotation [rad])")
-    return FunnelSpec(
-        rho_inf=(rho, rho, rho, orientation_rho_inf, orientation_rho_inf, orientation_rho_inf),
-        decay=spec.decay,
-        delta=spec.delta,
-        rho0=rho0,
-        rho0_margin=spec.rho0_margin,
-    )
 
 
 class PPCController:
@@ -181,7 +186,7 @@ class PPCController:
         self.params = params or PPCParams()
         p = self.params
         n, m = robot.nv, robot.task_dim
-        self.funnel_spec = _task_funnel(p.funnel, robot, p.orientation_rho_inf)
+        self.funnel_spec = p.funnel.for_task(robot.task_dim, p.orientation_rho_inf)
         self._kp = None if p.kp is None else gain_matrix(p.kp, m, "kp")
         self._barrier_fixed = (
             None if p.barrier_weight is None else _diagonal_gain(p.barrier_weight, m, "barrier_weight")
@@ -223,8 +228,11 @@ class PPCController:
         if self._barrier_fixed is not None:
             self.P = self._barrier_fixed
         else:
-            # 1 / (J M⁻¹ Jᵀ)_ii is the inertia felt along task row i when the other rows are free (<= Mx_ii).
-            row_inertia = 1.0 / np.diag(terms.J @ terms.Minv @ terms.J.T)
+            # 1 / (J M⁻¹ Jᵀ)_ii is the inertia felt along task row i when the other rows are free (<= Mx_ii);
+            # damped like the inverses near a singularity, so that a singular start gives finite weights.
+            sigma_min = float(np.linalg.svd(terms.J, compute_uv=False)[-1])
+            damping = p.singularity.mu2(sigma_min) * float(np.linalg.norm(terms.Minv, 2))
+            row_inertia = 1.0 / (np.diag(terms.J @ terms.Minv @ terms.J.T) + damping)
             rho_inf = np.broadcast_to(np.asarray(self.funnel_spec.rho_inf, dtype=float), (self.robot.task_dim,))
             slope0 = (1.0 + self.funnel_spec.delta) / self.funnel_spec.delta
             self.P = row_inertia * (p.barrier_frequency * rho_inf / slope0) ** 2
@@ -329,7 +337,7 @@ class PPCController:
         return Command(tau=tau, diagnostics=diagnostics)
 
 
-@register_controller("ppc")
+@register_controller("ppc", PPCParams)
 def make_ppc(robot: Robot, reference: Reference, params: PPCParams | None = None) -> PPCController:
     """Registry factory of :class:`PPCController`."""
     return PPCController(robot, reference, params)

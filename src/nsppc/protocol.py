@@ -17,7 +17,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from .errors import ControllerError, list_choices
+from .errors import ControllerError, did_you_mean, list_choices
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
@@ -49,17 +49,35 @@ class Controller(Protocol):
         """The torque for the measured state ``(q, v)`` at time ``t`` [s]."""
 
 
-ControllerFactory = Callable[..., Controller]
-_REGISTRY: dict[str, ControllerFactory] = {}
+ControllerFactory = Callable[[Any, Any, Any], Controller]
+"""``factory(robot, reference, params) -> Controller``; ``params`` is an instance of the registered params type."""
 
 
-def register_controller(name: str) -> Callable[[ControllerFactory], ControllerFactory]:
-    """Class decorator that registers a controller type under ``name`` (for configs and benchmarks)."""
+@dataclass(frozen=True)
+class ControllerType:
+    """A registered controller type.
+
+    Attributes:
+        name: The type's name in configs (``controller.type``).
+        factory: Builds the controller from ``(robot, reference, params)``.
+        params_type: The frozen dataclass of its gains; configs are parsed into it field by field.
+    """
+
+    name: str
+    factory: ControllerFactory
+    params_type: type
+
+
+_REGISTRY: dict[str, ControllerType] = {}
+
+
+def register_controller(name: str, params_type: type) -> Callable[[ControllerFactory], ControllerFactory]:
+    """Decorator registering a controller factory under ``name`` with its params dataclass."""
 
     def decorate(factory: ControllerFactory) -> ControllerFactory:
         if name in _REGISTRY:
             raise ValueError(f"controller type {name!r} is registered twice")
-        _REGISTRY[name] = factory
+        _REGISTRY[name] = ControllerType(name, factory, params_type)
         return factory
 
     return decorate
@@ -67,21 +85,24 @@ def register_controller(name: str) -> Callable[[ControllerFactory], ControllerFa
 
 def controller_types() -> list[str]:
     """The registered controller type names."""
+    from . import baselines as _baselines  # noqa: F401  (registers the baselines beside PPC)
+    from . import ppc as _ppc  # noqa: F401
+
     return sorted(_REGISTRY)
 
 
-def controller_factory(name: str) -> ControllerFactory:
-    """The factory registered under ``name``.
+def controller_type(name: str) -> ControllerType:
+    """The controller type registered under ``name``.
 
     Raises:
         ControllerError: No controller type has that name (the message lists the registered ones).
     """
-    try:
-        return _REGISTRY[name]
-    except KeyError:
+    names = controller_types()
+    if name not in _REGISTRY:
         raise ControllerError(
-            f"unknown controller type {name!r}; choose one of {list_choices(controller_types())}"
-        ) from None
+            f"unknown controller type {name!r}{did_you_mean(name, names)}; choose one of {list_choices(names)}"
+        )
+    return _REGISTRY[name]
 
 
 def check_measured_state(q: FloatArray, v: FloatArray, t: float) -> None:

@@ -1,0 +1,118 @@
+"""The ``nsppc`` command line: ``nsppc run CONFIG`` and ``nsppc bench``.
+
+Errors of the library (bad config, bad URDF, ...) print one line on stderr and exit with status 1; a run that
+diverges writes its partial log and metrics, says so in one line, and exits with status 3.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from .errors import NsppcError
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr, drawn only when stderr is a terminal."""
+
+    def __init__(self, label: str, width: int = 40) -> None:
+        self.label = label
+        self.width = width
+        self.enabled = sys.stderr.isatty()
+        self._last = -1
+
+    def __call__(self, fraction: float) -> None:
+        """Show ``fraction`` (0 to 1) done."""
+        if not self.enabled:
+            return
+        percent = int(100 * fraction)
+        if percent == self._last:
+            return
+        self._last = percent
+        filled = int(self.width * fraction)
+        sys.stderr.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] {percent:3d}%")
+        if fraction >= 1.0:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .config import load_config
+    from .experiment import run_experiment
+
+    config = load_config(args.config)
+    out = Path(args.out) if args.out else Path("out") / config.name
+    html = True if args.html else (False if args.no_html else None)
+    plots = False if args.no_plots else None
+    result = run_experiment(config, out, plots=plots, html=html, progress=ProgressBar(config.name))
+    m = result.metrics
+    holds = m.holds
+    peak = max((h.max_error for h in holds), default=float("nan"))
+    print(f"{config.name}: controller {m.controller} on {m.robot} ({m.task}), {m.steps} steps in {m.wall_time_s:.2f} s")
+    print(
+        f"  funnel violations {m.funnel_violations}, min funnel margin {m.min_funnel_margin:.3f}, "
+        f"peak hold error {peak * 1e3:.3f} mm, max |tau| {m.max_torque:.1f} N m"
+    )
+    for h in holds:
+        settle = "never" if h.settle_time is None else f"{h.settle_time:.3f} s"
+        print(
+            f"  hold {h.index}: max {h.max_error * 1e3:.3f} mm, final {h.final_error * 1e3:.3f} mm, "
+            f"null deflection {h.null_deflection:.4f} rad, settle {settle}"
+        )
+    print(f"  wrote {', '.join(p.name for p in result.files)} to {out}")
+    if m.diverged:
+        print(f"nsppc: run diverged: {m.diverged_cause} (partial log and metrics written to {out})", file=sys.stderr)
+        return 3
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from .bench import run_benchmark
+
+    return run_benchmark(Path(args.out), quick=args.quick, resume=args.resume)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``nsppc`` (one sub-command each, each with ``--help``)."""
+    parser = argparse.ArgumentParser(
+        prog="nsppc", description="Null-space prescribed-performance control of redundant arms."
+    )
+    commands = parser.add_subparsers(dest="command", required=True)
+    run = commands.add_parser("run", help="run one experiment from a YAML config", description="Run one experiment.")
+    run.add_argument("config", help="the experiment's YAML file (see configs/)")
+    run.add_argument("--out", help="output folder (default: out/<experiment name>)")
+    group = run.add_mutually_exclusive_group()
+    group.add_argument("--html", action="store_true", help="write replay.html (default: the config's output.html)")
+    group.add_argument("--no-html", action="store_true", help="do not write replay.html")
+    run.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    run.set_defaults(handler=_run)
+    bench = commands.add_parser(
+        "bench", help="compare PPC with the baselines on the shipped scenarios", description="Run the benchmark."
+    )
+    bench.add_argument("--out", default="out/bench", help="output folder (default: out/bench)")
+    bench.add_argument("--quick", action="store_true", help="shorter scenarios (two set points each)")
+    bench.add_argument("--resume", action="store_true", help="skip the experiments already finished in --out")
+    bench.set_defaults(handler=_bench)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``nsppc`` command."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    handler: Callable[[argparse.Namespace], int] = args.handler
+    try:
+        return handler(args)
+    except NsppcError as error:
+        message = "; ".join(line.strip() for line in str(error).splitlines() if line.strip())
+        print(f"nsppc: error: {message}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("nsppc: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

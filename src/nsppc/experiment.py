@@ -1,0 +1,296 @@
+"""From a parsed configuration to a finished run: build the scenario, simulate, measure, write the outputs.
+
+``build_scenario`` turns an :class:`~nsppc.config.ExperimentConfig` into live objects (robot, plant, controller,
+simulator, initial state); ``run_scenario`` simulates it and measures it; ``run_experiment`` also writes
+``log.npz``, ``metrics.json``, the plots and ``replay.html`` into a folder, each file atomically. A run that
+diverges keeps its partial log: its metrics say ``diverged: true`` and its files are written all the same.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .atomic import atomic_write_bytes
+from .config import ExperimentConfig
+from .disturbances import Disturbance, JointTorque, PointForce, Window, Windows
+from .errors import ConfigError, NsppcError, RobotModelError
+from .funnel import FunnelSpec
+from .metrics import RunMetrics, compute_metrics
+from .protocol import Controller, controller_type
+from .reference import Plan, Setpoints
+from .robot import Robot, as_task
+from .simlog import SimLog
+from .simulator import Simulator
+
+FloatArray = np.ndarray[Any, np.dtype[np.float64]]
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """Everything a run needs, built from a configuration.
+
+    Attributes:
+        config: The configuration.
+        robot: The controller's model.
+        reference: The set points.
+        plan: The set points bound to the start (t = 0) and start pose; gives the holds and restarts.
+        controller: The controller.
+        simulator: The simulator (its own plant, possibly with scaled masses).
+        q0: Initial configuration [rad].
+        v0: Initial velocity [rad/s] (zero).
+        duration: Simulated time [s].
+        funnel: The scenario's funnel, one entry per task row (PPC's funnel and the metrics' bound).
+        forces: The point forces (for the replay's arrows).
+    """
+
+    config: ExperimentConfig
+    robot: Robot
+    reference: Setpoints
+    plan: Plan
+    controller: Controller
+    simulator: Simulator
+    q0: FloatArray
+    v0: FloatArray
+    duration: float
+    funnel: FunnelSpec
+    forces: tuple[PointForce, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class RunResult:
+    """A finished (or diverged) run.
+
+    Attributes:
+        scenario: What was run.
+        log: The log (partial if the run diverged).
+        metrics: Its metrics.
+        files: The files written (empty for :func:`run_scenario`).
+        timings: Wall time of each phase [s] (``simulation``, ``metrics``, ``plots``, ``replay``).
+    """
+
+    scenario: Scenario
+    log: SimLog
+    metrics: RunMetrics
+    files: tuple[Path, ...] = ()
+    timings: dict[str, float] = dataclasses.field(default_factory=dict)
+
+
+def build_robot(config: ExperimentConfig) -> Robot:
+    """The robot of a configuration (the controller's nominal model)."""
+    rc = config.robot
+    task = as_task(rc.task)
+    if rc.urdf is not None:
+        assert rc.ee_frame is not None
+        return Robot.from_urdf(rc.urdf, rc.ee_frame, task, rc.locked_joints or (), rc.gravity)
+    assert rc.example is not None
+    return Robot.from_example(rc.example, rc.ee_frame, task, rc.locked_joints, rc.gravity)
+
+
+def _initial_configuration(config: ExperimentConfig, robot: Robot) -> FloatArray:
+    rc = config.robot
+    guess = robot.neutral() if rc.q_guess is None else np.array(rc.q_guess, dtype=float)
+    if rc.q_guess is not None and len(guess) != robot.nq:
+        raise ConfigError(f"robot.q_guess: expected {robot.nq} values for {robot.name}, got {len(guess)}")
+    if rc.q0 is not None:
+        q0 = np.array(rc.q0, dtype=float)
+        if len(q0) != robot.nq:
+            raise ConfigError(f"robot.q0: expected {robot.nq} values for {robot.name}, got {len(q0)}")
+        return q0
+    if rc.x0 is not None:
+        try:
+            return robot.solve_ik(rc.x0, guess)
+        except RobotModelError as error:
+            raise ConfigError(f"robot.x0: {error}") from None
+    return guess
+
+
+def _check_reachable(config: ExperimentConfig, robot: Robot, plan: Plan, q0: FloatArray) -> None:
+    """Solve the IK of every set point in turn, so that an unreachable one is an error before the run."""
+    q = q0
+    restarts = plan.restarts
+    hold_time = config.reference.hold_time
+    for i, point in enumerate(config.reference.points):
+        rotation = None
+        if robot.task == "pose":
+            rotation = plan.sample(restarts[i] + config.reference.move_time + 0.5 * hold_time).rotation
+        try:
+            q = robot.solve_ik(point, q, rotation)
+        except RobotModelError:
+            raise ConfigError(
+                f"reference.setpoints[{i}]: {list(point)} is out of reach of {robot.name} "
+                f"(no configuration found from the previous set point's)"
+            ) from None
+
+
+def _disturbances(config: ExperimentConfig, plan: Plan, nv: int) -> list[Disturbance]:
+    out: list[Disturbance] = []
+    for i, d in enumerate(config.disturbances):
+        window: Window | Windows
+        if d.during == "holds":
+            window = Windows(plan.holds, d.ramp)
+        elif d.during == "always":
+            window = Window(ramp=0.0)
+        else:
+            window = Window(d.start, d.stop, d.ramp)
+        if d.type == "joint_torque":
+            assert d.torque is not None
+            if len(d.torque) != nv:
+                raise ConfigError(
+                    f"disturbances[{i}].torque: expected {nv} values (one per joint), got {len(d.torque)}"
+                )
+            out.append(JointTorque(d.torque, window))
+        else:
+            assert d.link is not None
+            out.append(PointForce(d.link, d.point, d.force, d.torque or (0.0, 0.0, 0.0), window))
+    return out
+
+
+def build_scenario(config: ExperimentConfig) -> Scenario:
+    """Build the live objects of an experiment.
+
+    Raises:
+        ConfigError: A value that only the built robot can check (vector lengths, reachability, link names).
+        NsppcError: The robot, controller or simulator rejected a setting (with its own message).
+    """
+    robot = build_robot(config)
+    q0 = _initial_configuration(config, robot)
+    v0 = np.zeros(robot.nv)
+    rc = config.reference
+    dim = robot.task_dim if robot.task != "pose" else 3
+    for i, point in enumerate(rc.points):
+        if len(point) != dim:
+            raise ConfigError(f"reference.setpoints[{i}]: expected {dim} coordinates for task {robot.task!r}")
+    if rc.orientations is not None and robot.task != "pose":
+        raise ConfigError(f"reference.orientations: only for the pose task, not {robot.task!r}")
+    reference = Setpoints(np.array(rc.points), rc.move_time, rc.hold_time, rc.profile, rc.orientations)  # type: ignore[arg-type]
+    position0, rotation0 = robot.ee_pose(q0)
+    task_position0 = robot.task_position(q0)
+    plan = reference.plan(0.0, task_position0, rotation0 if robot.task == "pose" else None)
+    del position0
+    _check_reachable(config, robot, plan, q0)
+
+    kind = controller_type(config.controller.type)
+    params = config.controller.params
+    names = {f.name for f in dataclasses.fields(params)}
+    if "funnel" in names:  # the funnel is the scenario's: PPC uses it, the metrics judge every controller by it
+        params = dataclasses.replace(params, funnel=config.funnel, orientation_rho_inf=config.orientation_rho_inf)
+    try:
+        controller = kind.factory(robot, reference, params)
+    except NsppcError as error:
+        raise ConfigError(f"controller: {error}") from None
+
+    sc = config.simulation
+    plant = robot.copy(sc.plant_mass_scale)
+    disturbances = _disturbances(config, plan, robot.nv)
+    limits: Any = sc.torque_limits
+    if isinstance(limits, tuple):
+        if len(limits) != robot.nv:
+            raise ConfigError(f"simulation.torque_limits: expected {robot.nv} values, got {len(limits)}")
+        limits = np.array(limits)
+    try:
+        simulator = Simulator(plant, sc.dt, sc.physics_dt, sc.integrator, disturbances, limits, sc.max_speed)  # type: ignore[arg-type]
+    except NsppcError as error:
+        raise ConfigError(f"simulation/disturbances: {error}") from None
+    duration = sc.duration if sc.duration is not None else float(plan.end or 0.0)
+    forces = tuple(d for d in disturbances if isinstance(d, PointForce))
+    funnel = config.funnel.for_task(robot.task_dim, config.orientation_rho_inf)
+    return Scenario(config, robot, reference, plan, controller, simulator, q0, v0, duration, funnel, forces)
+
+
+def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = None) -> RunResult:
+    """Simulate a scenario and measure it; a diverged run returns its partial log and ``diverged`` metrics."""
+    from .errors import SimulationDiverged
+
+    start = time.perf_counter()
+    try:
+        log = scenario.simulator.run(scenario.controller, scenario.q0, scenario.v0, scenario.duration, 0.0, progress)
+    except SimulationDiverged as error:
+        if not isinstance(error.log, SimLog):
+            raise
+        log = error.log
+    wall = time.perf_counter() - start
+    log = dataclasses.replace(
+        log,
+        meta={
+            **log.meta,
+            "experiment": scenario.config.name,
+            "controller": scenario.config.controller.type,
+            "robot": scenario.robot.name,
+            "task": scenario.robot.task,
+        },
+    )
+    start = time.perf_counter()
+    metrics = compute_metrics(
+        scenario.robot,
+        scenario.plan,
+        log,
+        scenario.funnel,
+        controller=scenario.config.controller.type,
+        wall_time_s=wall,
+    )
+    return RunResult(scenario, log, metrics, timings={"simulation": wall, "metrics": time.perf_counter() - start})
+
+
+def run_experiment(
+    config: ExperimentConfig,
+    out_dir: Path,
+    *,
+    plots: bool | None = None,
+    html: bool | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> RunResult:
+    """Run an experiment and write ``log.npz``, ``metrics.json``, plots and ``replay.html`` into ``out_dir``.
+
+    Args:
+        config: The experiment.
+        out_dir: Output folder (created).
+        plots: Write the plots (default: ``config.output.plots``).
+        html: Write the replay (default: ``config.output.html``).
+        progress: Called with the fraction of the simulation done.
+
+    Returns:
+        The result, with the files written and the wall time of each phase.
+    """
+    scenario = build_scenario(config)
+    result = run_scenario(scenario, progress)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files: list[Path] = []
+    log_path = out_dir / "log.npz"
+    result.log.save(log_path)
+    files.append(log_path)
+    timings = dict(result.timings)
+    if plots if plots is not None else config.output.plots:
+        from .plots import plot_run
+
+        start = time.perf_counter()
+        files += plot_run(scenario.robot, scenario.plan, result.log, scenario.funnel, out_dir, title=config.name)
+        timings["plots"] = time.perf_counter() - start
+    if html if html is not None else config.output.html:
+        from .replay import export_html
+
+        start = time.perf_counter()
+        files.append(
+            export_html(
+                scenario.robot,
+                result.log,
+                out_dir / "replay.html",
+                setpoints=scenario.reference.points,
+                forces=scenario.forces,
+                fps=config.output.fps,
+                title=config.name,
+            )
+        )
+        timings["replay"] = time.perf_counter() - start
+    metrics_path = out_dir / "metrics.json"
+    record = {"experiment": config.name, **result.metrics.to_json_dict(), "timings_s": timings}
+    atomic_write_bytes(metrics_path, (json.dumps(record, indent=2, allow_nan=False) + "\n").encode())
+    files.append(metrics_path)
+    return dataclasses.replace(result, files=tuple(files), timings=timings)

@@ -1,0 +1,468 @@
+"""The metrics of one run, computed the same way for every controller (PPC and the baselines).
+
+Nothing here trusts a controller's diagnostics for the error: the task error is recomputed from the logged state
+with :meth:`Robot.terms` and :func:`nsppc.task.task_error`, and the PPC funnel of the scenario is rebuilt from that
+error, so a baseline is judged against exactly the funnel the PPC controller would have had on its trajectory.
+
+Notation: ``K`` logged control steps at times ``t_k``; ``e_k`` the task error at step ``k`` (``m`` rows: the
+position rows ``e_pos`` [m], then for the pose task the orientation rows ``e_rot = log(R R_dᵀ)`` [rad]);
+``‖·‖`` the Euclidean norm. A step belongs to the interval ``[a, b)`` when ``a − 1e-9 <= t_k < b − 1e-9`` (the
+controller's own tolerance). All values are SI.
+
+Funnel (:func:`funnel_bounds`):
+    At each plan restart ``r_i`` the funnel restarts (:meth:`FunnelSpec.start`) at the first logged step
+    ``k_i`` with ``t_k >= r_i`` from the run's own error ``e_{k_i}``, with ``t0 = t_{k_i}`` (as the PPC controller
+    does); it gives ``ρ``, ``lower`` and ``upper`` per row until the next restart. Steps before the first restart
+    have no funnel (NaN). For the pose task a single ``rho_inf`` applies to the position rows and the orientation
+    rows get ``orientation_rho_inf`` (see :func:`task_funnel`). If a fixed ``rho0`` is smaller than the run's
+    error at a restart (possible for a baseline) the funnel is started anyway and that step counts as outside.
+
+Run metrics (:class:`RunMetrics`):
+    * ``steps``: ``K``, the number of logged control steps.
+    * ``wall_time_s``: wall-clock time of the simulation [s], as measured by the caller.
+    * ``diverged`` / ``diverged_cause``: whether the run stopped early, and the simulator's reason.
+    * ``funnel_steps``: number of steps that have a funnel (at or after the first restart).
+    * ``funnel_violations``: number of steps with a funnel at which some row is outside the open interval
+      ``(lower, upper)`` (on a bound counts as outside).
+    * ``min_funnel_margin``: ``min_k min_i min(upper_i − e_i, e_i − lower_i) / ρ_i`` over the steps with a funnel
+      [-]: 1 at the funnel's centre side, 0 on a bound, negative outside; ``None`` without funnel steps.
+    * ``max_torque``: ``max_k max_j |τ_j|`` of the applied (saturated) torque [N m]; 0 for an empty log.
+    * ``saturated_steps``: number of steps at which some joint torque was clipped.
+    * ``peak_hold_error``: the largest ``max_error`` of the holds [m]; ``None`` without holds.
+    * ``peak_hold_orientation_error``: the largest ``max_orientation_error`` [rad]; ``None`` unless pose.
+
+Hold metrics (:class:`HoldMetrics`), one per plan hold ``[start, stop)`` containing at least one logged step
+(holds after the end of a diverged or short log are omitted):
+    * ``steps``: number of logged steps in the hold; ``complete``: whether the log covers the whole hold.
+    * ``max_error``: ``max ‖e_pos‖`` over the hold [m].
+    * ``rms_error``: ``sqrt(mean ‖e_pos‖²)`` over the hold [m].
+    * ``final_error``: ``‖e_pos‖`` at the hold's last logged step [m].
+    * ``max_orientation_error``: ``max ‖e_rot‖`` over the hold [rad] (pose task), else ``None``.
+    * ``null_deflection``: ``max ‖q ⊖ q_0‖`` over the hold, ``q_0`` the configuration at its first logged step
+      [rad] (the self-motion of the arm while the end effector should stand still).
+    * ``settle_time``: with ``r`` the last plan restart at or before the hold's start (the start of the move to
+      this set point), the time ``t_j − r`` from ``r`` to the first logged step ``j`` of the segment
+      ``[r, stop)`` (move + hold) after which ``‖e_pos‖ < settle_tolerance`` at every logged step of the
+      segment [s]; ``None`` if the segment's last logged step is not below the tolerance.
+    * ``observer_error``: the task-space observer error at the hold's last logged step,
+      ``‖J#ᵀ (τ̂ − τ_d)‖`` with ``J#ᵀ = Mx J M⁻¹``, ``Mx = (J M⁻¹ Jᵀ)⁻¹`` from :meth:`Robot.terms` at that state
+      and ``τ̂`` the logged diagnostic ``"tau_hat"`` [N, and N m for orientation rows]; ``None`` when the log
+      has no ``"tau_hat"``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from .funnel import FunnelSpec
+from .ppc import PPCParams
+from .reference import Plan
+from .robot import Robot
+from .simlog import SimLog
+from .task import task_error
+
+__all__ = [
+    "TIME_TOLERANCE",
+    "HoldMetrics",
+    "RunMetrics",
+    "compute_metrics",
+    "funnel_bounds",
+    "funnel_margins",
+    "hold_indices",
+    "position_rows",
+    "restart_indices",
+    "task_errors",
+    "task_forces",
+    "task_funnel",
+]
+
+FloatArray = np.ndarray[Any, np.dtype[np.float64]]
+IntArray = np.ndarray[Any, np.dtype[np.intp]]
+
+#: Tolerance on times when deciding whether a step is at or after a restart or inside a hold [s].
+TIME_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class HoldMetrics:
+    """The metrics of one hold (defined in the module docstring).
+
+    Attributes:
+        index: Index of the hold in ``plan.holds``.
+        start: Hold start [s].
+        stop: Hold end [s] (exclusive).
+        steps: Logged steps in the hold.
+        complete: Whether the log covers the whole hold.
+        max_error: ``max ‖e_pos‖`` [m].
+        rms_error: ``sqrt(mean ‖e_pos‖²)`` [m].
+        final_error: ``‖e_pos‖`` at the hold's last logged step [m].
+        max_orientation_error: ``max ‖e_rot‖`` [rad] for the pose task, else ``None``.
+        null_deflection: ``max ‖q ⊖ q(hold start)‖`` [rad].
+        settle_time: Time from the move's start until ``‖e_pos‖`` stays below the tolerance [s], or ``None``.
+        observer_error: ``‖J#ᵀ(τ̂ − τ_d)‖`` at the hold's last logged step [N], or ``None`` without ``tau_hat``.
+    """
+
+    index: int
+    start: float
+    stop: float
+    steps: int
+    complete: bool
+    max_error: float
+    rms_error: float
+    final_error: float
+    max_orientation_error: float | None
+    null_deflection: float
+    settle_time: float | None
+    observer_error: float | None
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """The metrics of one run (defined in the module docstring).
+
+    Attributes:
+        controller: Controller name.
+        robot: Robot name.
+        task: Task name (``"xy"``, ``"xyz"`` or ``"pose"``).
+        steps: Number of logged control steps.
+        wall_time_s: Wall-clock time of the run [s].
+        diverged: Whether the run stopped early.
+        diverged_cause: The simulator's reason, or ``None``.
+        funnel_steps: Steps that have a funnel.
+        funnel_violations: Steps with some error row outside ``(lower, upper)``.
+        min_funnel_margin: Smallest distance to a bound divided by ρ (negative outside), or ``None``.
+        max_torque: Largest applied ``|τ_j|`` [N m].
+        saturated_steps: Steps with a clipped torque.
+        peak_hold_error: Largest hold ``max_error`` [m], or ``None`` without holds.
+        peak_hold_orientation_error: Largest hold ``max_orientation_error`` [rad], or ``None``.
+        holds: One entry per hold reached by the log.
+    """
+
+    controller: str
+    robot: str
+    task: str
+    steps: int
+    wall_time_s: float
+    diverged: bool
+    diverged_cause: str | None
+    funnel_steps: int
+    funnel_violations: int
+    min_funnel_margin: float | None
+    max_torque: float
+    saturated_steps: int
+    peak_hold_error: float | None
+    peak_hold_orientation_error: float | None
+    holds: tuple[HoldMetrics, ...]
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The metrics as plain JSON values (SI units); ``holds`` becomes a list of dicts.
+
+        Non-finite floats (which JSON cannot hold) become ``None``.
+        """
+        return {key: _json_clean(value) for key, value in asdict(self).items()}
+
+
+def _json_clean(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(key): _json_clean(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_clean(item) for item in value]
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if isinstance(value, int | np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        number = float(value)
+        return number if math.isfinite(number) else None
+    return value
+
+
+# ---------------------------------------------------------------------------------------------------- helpers
+
+
+def position_rows(robot: Robot) -> int:
+    """Number of position rows of the robot's task error (2 for ``xy``, else 3)."""
+    return 2 if robot.task == "xy" else 3
+
+
+def task_funnel(robot: Robot, funnel: FunnelSpec, orientation_rho_inf: float | None = None) -> FunnelSpec:
+    """The funnel spec with one ρ∞ per task row, as the PPC controller builds it.
+
+    Args:
+        robot: The robot (only its task matters).
+        funnel: The scenario's funnel, as given to :class:`nsppc.PPCParams`.
+        orientation_rho_inf: ρ∞ of the pose task's orientation rows when ``funnel.rho_inf`` is one value
+            [rad]; ``None`` uses the :class:`nsppc.PPCParams` default.
+
+    Returns:
+        ``funnel`` unchanged except for the pose task with one ``rho_inf`` (see :meth:`FunnelSpec.for_task`).
+
+    Raises:
+        FunnelError: A single fixed ``rho0`` for the pose task.
+    """
+    rho_rot = PPCParams().orientation_rho_inf if orientation_rho_inf is None else orientation_rho_inf
+    return funnel.for_task(robot.task_dim, rho_rot)
+
+
+def restart_indices(plan: Plan, t: FloatArray) -> IntArray:
+    """For each plan restart, the index of the first logged step at or after it (``len(t)`` if none)."""
+    restarts = np.asarray(plan.restarts, dtype=float)
+    return np.searchsorted(np.asarray(t, dtype=float), restarts - TIME_TOLERANCE, side="left").astype(np.intp)
+
+
+def hold_indices(plan: Plan, t: FloatArray) -> list[tuple[int, int]]:
+    """For each plan hold, the half-open range ``(first, end)`` of its logged steps (empty if not reached)."""
+    times = np.asarray(t, dtype=float)
+    ranges = []
+    for start, stop in plan.holds:
+        first = int(np.searchsorted(times, start - TIME_TOLERANCE, side="left"))
+        end = int(np.searchsorted(times, stop - TIME_TOLERANCE, side="left"))
+        ranges.append((first, max(first, end)))
+    return ranges
+
+
+def _evaluate(
+    robot: Robot, plan: Plan, log: SimLog, indices: IntArray, *, forces: bool = False
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Errors, task positions and (if ``forces``) task forces ``J#ᵀτ̂`` and ``J#ᵀτ_d`` at the given steps.
+
+    Rows whose state is not finite are NaN. Without ``forces`` (or without ``tau_hat``) the force arrays are
+    NaN; without ``tau_hat`` only the estimate is.
+    """
+    n = len(indices)
+    m, k = robot.task_dim, position_rows(robot)
+    errors = np.full((n, m), np.nan)
+    positions = np.full((n, k), np.nan)
+    estimate = np.full((n, m), np.nan)
+    truth = np.full((n, m), np.nan)
+    tau_hat = log.diagnostics.get("tau_hat") if forces else None
+    for row, step in enumerate(indices):
+        q, v = log.q[step], log.v[step]
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            continue
+        terms = robot.terms(q, v)
+        errors[row] = task_error(terms, plan.sample(float(log.t[step]))).e
+        positions[row] = terms.x
+        if forces:
+            jsharp_t = _jsharp_transpose(terms.J, terms.Minv)
+            truth[row] = jsharp_t @ log.tau_d[step]
+            if tau_hat is not None:
+                estimate[row] = jsharp_t @ np.asarray(tau_hat[step], dtype=float)
+    return errors, positions, estimate, truth
+
+
+def _jsharp_transpose(J: FloatArray, Minv: FloatArray) -> FloatArray:
+    """``J#ᵀ = Mx J M⁻¹`` with ``Mx = (J M⁻¹ Jᵀ)⁻¹`` (pseudo-inverse at a singular configuration)."""
+    JMinv = J @ Minv
+    Lambda_inv = JMinv @ J.T
+    try:
+        return np.asarray(np.linalg.solve(Lambda_inv, JMinv), dtype=np.float64)
+    except np.linalg.LinAlgError:
+        return np.asarray(np.linalg.pinv(Lambda_inv) @ JMinv, dtype=np.float64)
+
+
+def task_errors(robot: Robot, plan: Plan, log: SimLog) -> FloatArray:
+    """The task error at every logged step, recomputed from ``log.q`` and ``log.v``.
+
+    Args:
+        robot: The robot whose kinematics define the error (its ``Data`` is used).
+        plan: The run's plan (the reference bound to the start).
+        log: The run.
+
+    Returns:
+        ``e`` of :func:`nsppc.task.task_error`, shape ``(K, m)`` [m, rad]; NaN rows where the state is not finite.
+    """
+    return _evaluate(robot, plan, log, np.arange(len(log), dtype=np.intp))[0]
+
+
+def task_forces(
+    robot: Robot, plan: Plan, log: SimLog, indices: IntArray | None = None
+) -> tuple[FloatArray, FloatArray]:
+    """The observer's task-space estimate ``J#ᵀτ̂`` and the truth ``J#ᵀτ_d`` at the given steps.
+
+    Args:
+        robot: The robot (``J``, ``M⁻¹`` from :meth:`Robot.terms` at each logged state).
+        plan: The run's plan.
+        log: The run; the estimate is NaN when it has no ``"tau_hat"`` diagnostic.
+        indices: Steps to evaluate (default: all).
+
+    Returns:
+        Estimate and truth, each ``(len(indices), m)`` [N, N m].
+    """
+    steps = np.arange(len(log), dtype=np.intp) if indices is None else np.asarray(indices, dtype=np.intp)
+    _, _, estimate, truth = _evaluate(robot, plan, log, steps, forces=True)
+    return estimate, truth
+
+
+def funnel_bounds(
+    plan: Plan, t: FloatArray, e: FloatArray, funnel: FunnelSpec
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The PPC funnel of the scenario rebuilt on a run's error (see the module docstring).
+
+    Args:
+        plan: The run's plan (its restart times).
+        t: Times of the steps ``(K,)`` [s], increasing.
+        e: Errors at those steps ``(K, m)`` [m, rad]; each restart uses the error at its first step.
+        funnel: The funnel spec with one value per row, or one for all (see :func:`task_funnel`).
+
+    Returns:
+        ``lower``, ``upper`` and ``ρ``, each ``(K, m)``; NaN before the first restart.
+    """
+    times = np.asarray(t, dtype=float)
+    errors = np.asarray(e, dtype=float)
+    K, m = errors.shape
+    lower, upper, rho = (np.full((K, m), np.nan) for _ in range(3))
+    starts = restart_indices(plan, times)
+    for i, first in enumerate(starts):
+        end = int(starts[i + 1]) if i + 1 < len(starts) else K
+        if first >= K or end <= first:
+            continue  # not reached, or superseded by a later restart at the same step
+        f = funnel.start(float(times[first]), errors[first], strict=False)
+        r = (f.rho0 - f.rho_inf) * np.exp(-f.decay * (times[first:end, None] - f.t0)) + f.rho_inf
+        lo, up = f.bounds(r)
+        lower[first:end], upper[first:end], rho[first:end] = lo, up, r
+    return lower, upper, rho
+
+
+def funnel_margins(e: FloatArray, lower: FloatArray, upper: FloatArray, rho: FloatArray) -> FloatArray:
+    """Per step, the smallest over rows of ``min(upper − e, e − lower) / ρ`` (NaN without a funnel), ``(K,)``."""
+    with np.errstate(invalid="ignore"):
+        margin = np.minimum(upper - e, e - lower) / rho
+    out = np.full(margin.shape[0], np.nan)
+    has = np.all(np.isfinite(rho), axis=1)
+    if np.any(has):
+        # a non-finite error inside a funnel is outside it
+        rows = np.where(np.isfinite(margin[has]), margin[has], -np.inf)
+        out[has] = np.min(rows, axis=1)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------- metrics
+
+
+def _deflection(robot: Robot, q: FloatArray) -> FloatArray:
+    """``‖q_k ⊖ q_0‖`` for each row of ``q`` [rad]."""
+    if robot.nq == robot.nv:
+        return np.asarray(np.linalg.norm(q - q[0], axis=1), dtype=np.float64)
+    return np.array([np.linalg.norm(robot.difference(q[0], qk)) for qk in q])
+
+
+def _settle_time(
+    plan: Plan, t: FloatArray, norms: FloatArray, start: float, end: int, tolerance: float
+) -> float | None:
+    restarts = [r for r in plan.restarts if r <= start + TIME_TOLERANCE]
+    move_start = restarts[-1] if restarts else start
+    first = int(np.searchsorted(t, move_start - TIME_TOLERANCE, side="left"))
+    segment = norms[first:end]
+    if len(segment) == 0 or not segment[-1] < tolerance:
+        return None
+    bad = np.flatnonzero(~(segment < tolerance))
+    j = first if len(bad) == 0 else first + int(bad[-1]) + 1
+    return float(t[j] - move_start)
+
+
+def compute_metrics(
+    robot: Robot,
+    plan: Plan,
+    log: SimLog,
+    funnel: FunnelSpec,
+    *,
+    controller: str,
+    wall_time_s: float,
+    settle_tolerance: float = 1e-3,
+    orientation_rho_inf: float | None = None,
+) -> RunMetrics:
+    """The metrics of one run (see the module docstring for their definitions).
+
+    Args:
+        robot: The robot whose kinematics define the error (the plant, or the same model as the plant).
+        plan: The run's plan, bound to the start as the controller bound it.
+        log: The run.
+        funnel: The scenario's funnel (as in :class:`nsppc.PPCParams`); expanded per row by :func:`task_funnel`.
+        controller: The controller's name.
+        wall_time_s: Wall-clock time of the run [s].
+        settle_tolerance: Error norm below which the end effector counts as settled [m].
+        orientation_rho_inf: ρ∞ of the pose task's orientation rows when ``funnel.rho_inf`` is one value [rad];
+            ``None`` uses the :class:`nsppc.PPCParams` default.
+
+    Returns:
+        The metrics.
+    """
+    spec = task_funnel(robot, funnel, orientation_rho_inf)
+    t = np.asarray(log.t, dtype=float)
+    K = len(log)
+    k = position_rows(robot)
+    pose = robot.task == "pose"
+    e = task_errors(robot, plan, log)
+    lower, upper, rho = funnel_bounds(plan, t, e, spec)
+    margins = funnel_margins(e, lower, upper, rho)
+    has_funnel = np.isfinite(margins) | np.isneginf(margins)
+    funnel_steps = int(np.count_nonzero(has_funnel))
+    violations = int(np.count_nonzero(has_funnel & ~(margins > 0.0)))
+    min_margin = float(np.min(margins[has_funnel])) if funnel_steps else None
+
+    norms = np.linalg.norm(e[:, :k], axis=1) if K else np.zeros(0)
+    rot_norms = np.linalg.norm(e[:, k:], axis=1) if pose and K else None
+    tau_hat = log.diagnostics.get("tau_hat")
+    holds: list[HoldMetrics] = []
+    for index, ((start, stop), (first, end)) in enumerate(zip(plan.holds, hold_indices(plan, t), strict=True)):
+        if end <= first:
+            continue
+        hold_norms = norms[first:end]
+        last = end - 1
+        observer_error: float | None = None
+        if tau_hat is not None:
+            terms = robot.terms(log.q[last], log.v[last])
+            jsharp_t = _jsharp_transpose(terms.J, terms.Minv)
+            observer_error = float(
+                np.linalg.norm(jsharp_t @ (np.asarray(tau_hat[last], dtype=float) - log.tau_d[last]))
+            )
+        holds.append(
+            HoldMetrics(
+                index=index,
+                start=float(start),
+                stop=float(stop),
+                steps=end - first,
+                complete=bool(end < K or t[-1] + _step(log) >= stop - TIME_TOLERANCE),
+                max_error=float(np.max(hold_norms)),
+                rms_error=float(np.sqrt(np.mean(hold_norms**2))),
+                final_error=float(hold_norms[-1]),
+                max_orientation_error=None if rot_norms is None else float(np.max(rot_norms[first:end])),
+                null_deflection=float(np.max(_deflection(robot, log.q[first:end]))),
+                settle_time=_settle_time(plan, t, norms, float(start), end, settle_tolerance),
+                observer_error=observer_error,
+            )
+        )
+    peak = max((h.max_error for h in holds), default=None)
+    peak_rot = max((h.max_orientation_error for h in holds if h.max_orientation_error is not None), default=None)
+    return RunMetrics(
+        controller=controller,
+        robot=robot.name,
+        task=robot.task,
+        steps=K,
+        wall_time_s=float(wall_time_s),
+        diverged=bool(log.diverged),
+        diverged_cause=log.diverged if log.diverged else None,
+        funnel_steps=funnel_steps,
+        funnel_violations=violations,
+        min_funnel_margin=min_margin,
+        max_torque=float(np.max(np.abs(log.tau))) if log.tau.size else 0.0,
+        saturated_steps=int(np.count_nonzero(log.saturated)),
+        peak_hold_error=peak,
+        peak_hold_orientation_error=peak_rot,
+        holds=tuple(holds),
+    )
+
+
+def _step(log: SimLog) -> float:
+    """The control period of the log [s]: ``meta["dt"]``, else the median step of ``t``, else 0."""
+    dt = log.meta.get("dt")
+    if isinstance(dt, int | float) and not isinstance(dt, bool):
+        return float(dt)
+    if len(log) > 1:
+        return float(np.median(np.diff(log.t)))
+    return 0.0

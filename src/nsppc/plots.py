@@ -1,0 +1,390 @@
+"""Figures of a run (like the paper's Figs. 4–7) and of several controllers on one scenario, as PNG files.
+
+Everything is drawn on :class:`matplotlib.figure.Figure` objects with the Agg canvas (no ``pyplot``, no global
+state) and written atomically (:func:`nsppc.atomic.atomic_write_bytes`). The task error and the funnel are
+recomputed from the logged states as in :mod:`nsppc.metrics`, so every controller is drawn against the same
+funnel. Long runs are decimated for drawing (a few thousand points per curve, finer inside the holds); the
+restart steps are always kept, so the funnel drawn is the one of the full log.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from .atomic import atomic_write_bytes
+from .funnel import FunnelSpec
+from .metrics import (
+    _deflection,
+    _evaluate,
+    funnel_bounds,
+    hold_indices,
+    position_rows,
+    restart_indices,
+    task_funnel,
+)
+from .reference import Plan
+from .robot import Robot
+from .simlog import SimLog
+
+__all__ = ["PLOT_FILES", "plot_comparison", "plot_run"]
+
+FloatArray = np.ndarray[Any, np.dtype[np.float64]]
+IntArray = np.ndarray[Any, np.dtype[np.intp]]
+
+#: The files :func:`plot_run` writes (``observer.png`` only when the log has ``"tau_hat"``).
+PLOT_FILES: tuple[str, ...] = (
+    "phase.png",
+    "errors.png",
+    "hold_errors.png",
+    "torques.png",
+    "null_deflection.png",
+    "observer.png",
+)
+
+#: Points per curve over the whole run, and per hold in the zoomed figures.
+_RUN_POINTS = 4000
+_HOLD_POINTS = 800
+_DPI = 110
+_HOLD_COLOR = "0.9"
+_BOUND_STYLE: dict[str, Any] = {"color": "k", "linestyle": "--", "linewidth": 0.9}
+
+
+# ---------------------------------------------------------------------------------------------------- helpers
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    """Render ``fig`` to PNG in memory and write it atomically."""
+    FigureCanvasAgg(fig)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=_DPI)
+    atomic_write_bytes(path, buffer.getvalue())
+    return path
+
+
+def _stride(count: int, points: int) -> int:
+    return max(1, math.ceil(count / points))
+
+
+def _sample_indices(plan: Plan, t: FloatArray, run_points: int, hold_points: int) -> IntArray:
+    """Decimated steps: a uniform grid, finer in holds, and every restart step and hold edge."""
+    K = len(t)
+    if K == 0:
+        return np.zeros(0, dtype=np.intp)
+    parts = [np.arange(0, K, _stride(K, run_points)), np.array([K - 1])]
+    starts = restart_indices(plan, t)
+    parts.append(starts[starts < K])
+    for first, end in hold_indices(plan, t):
+        if end > first:
+            parts.append(np.arange(first, end, _stride(end - first, hold_points)))
+            parts.append(np.array([first, end - 1]))
+    return np.unique(np.concatenate(parts)).astype(np.intp)
+
+
+def _row_labels(robot: Robot) -> list[tuple[str, str]]:
+    """Name and unit of each task-error row."""
+    k = position_rows(robot)
+    names = [(f"e_{axis}", "m") for axis in "xyz"[:k]]
+    if robot.task == "pose":
+        names += [(f"e_φ{axis}", "rad") for axis in "xyz"]
+    return names
+
+
+def _force_labels(robot: Robot) -> list[tuple[str, str]]:
+    k = position_rows(robot)
+    names = [(f"F_{axis}", "N") for axis in "xyz"[:k]]
+    if robot.task == "pose":
+        names += [(f"M_{axis}", "N m") for axis in "xyz"]
+    return names
+
+
+def _shade_holds(ax: Axes, plan: Plan, t: FloatArray) -> None:
+    if len(t) == 0:
+        return
+    t_end = float(t[-1])
+    for start, stop in plan.holds:
+        if start <= t_end:
+            ax.axvspan(start, min(stop, t_end), color=_HOLD_COLOR, zorder=0, linewidth=0)
+
+
+def _empty_note(ax: Axes, text: str = "no logged steps") -> None:
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", color="0.4")
+
+
+def _figure(rows: int, cols: int, width: float, height: float, title: str) -> tuple[Figure, list[list[Axes]]]:
+    fig = Figure(figsize=(width, height), layout="constrained")
+    grid = fig.subplots(rows, cols, squeeze=False)
+    axes = [[grid[i][j] for j in range(cols)] for i in range(rows)]
+    if title:
+        fig.suptitle(title)
+    return fig, axes
+
+
+class _RunData:
+    """The decimated quantities of one run that the figures draw."""
+
+    def __init__(self, robot: Robot, plan: Plan, log: SimLog, funnel: FunnelSpec, forces: bool) -> None:
+        self.robot, self.plan, self.log = robot, plan, log
+        t_all = np.asarray(log.t, dtype=float)
+        self.idx = _sample_indices(plan, t_all, _RUN_POINTS, _HOLD_POINTS)
+        self.t = t_all[self.idx]
+        self.e, self.x, self.estimate, self.truth = _evaluate(robot, plan, log, self.idx, forces=forces)
+        self.lower, self.upper, self.rho = funnel_bounds(plan, self.t, self.e, task_funnel(robot, funnel))
+        # per hold: positions in the decimated arrays and the full-resolution step range
+        self.holds: list[tuple[int, float, float, IntArray, tuple[int, int]]] = []
+        for index, ((start, stop), (first, end)) in enumerate(zip(plan.holds, hold_indices(plan, t_all), strict=True)):
+            if end > first:
+                rows = np.flatnonzero((self.idx >= first) & (self.idx < end)).astype(np.intp)
+                self.holds.append((index, float(start), float(stop), rows, (first, end)))
+
+
+# ---------------------------------------------------------------------------------------------------- figures
+
+
+def _plot_phase(data: _RunData, path: Path, title: str) -> Path:
+    fig, axes = _figure(1, 1, 6.0, 5.5, title)
+    ax = axes[0][0]
+    x = data.x
+    if len(x):
+        ax.plot(x[:, 0], x[:, 1], color="C0", linewidth=1.2, label="end effector")
+        ax.plot(x[0, 0], x[0, 1], "o", color="C2", markersize=7, label="start", zorder=5)
+        if data.log.diverged:
+            ax.plot(x[-1, 0], x[-1, 1], "x", color="C3", markersize=8, label="diverged")
+    else:
+        _empty_note(ax)
+    holds = data.plan.holds
+    if holds:
+        points = np.array([data.plan.sample(float(start)).position[:2] for start, _ in holds])
+        ax.plot(points[:, 0], points[:, 1], "*", color="C1", markersize=11, linestyle="none", label="set points")
+        for i, point in enumerate(points):
+            ax.annotate(str(i + 1), point, textcoords="offset points", xytext=(6, 6), fontsize=8)
+    elif len(data.t):
+        desired = np.array([data.plan.sample(float(ti)).position[:2] for ti in data.t])
+        ax.plot(desired[:, 0], desired[:, 1], "--", color="C1", linewidth=1.0, label="reference")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    return _save(fig, path)
+
+
+def _plot_errors(data: _RunData, path: Path, title: str) -> Path:
+    labels = _row_labels(data.robot)
+    m = len(labels)
+    fig, axes = _figure(m, 1, 9.0, 1.0 + 1.8 * m, title)
+    for i, (name, unit) in enumerate(labels):
+        ax = axes[i][0]
+        _shade_holds(ax, data.plan, data.t)
+        if len(data.t):
+            ax.plot(data.t, data.e[:, i], color="C0", linewidth=1.0, label=name)
+            ax.plot(data.t, data.lower[:, i], **_BOUND_STYLE, label="funnel")
+            ax.plot(data.t, data.upper[:, i], **_BOUND_STYLE)
+            if i == 0:
+                ax.legend(loc="upper right", fontsize=8)
+        else:
+            _empty_note(ax)
+        ax.set_ylabel(f"{name} [{unit}]")
+        ax.grid(True, alpha=0.3)
+    axes[-1][0].set_xlabel("t [s]")
+    return _save(fig, path)
+
+
+def _plot_hold_errors(data: _RunData, path: Path, title: str) -> Path:
+    labels = _row_labels(data.robot)
+    m, n = len(labels), max(1, len(data.holds))
+    fig, axes = _figure(m, n, 1.0 + 2.6 * n, 0.8 + 1.7 * m, title)
+    if not data.holds:
+        _empty_note(axes[0][0], "no hold reached")
+    for j, (index, start, _stop, rows, _) in enumerate(data.holds):
+        t = data.t[rows] - start
+        for i, (name, unit) in enumerate(labels):
+            ax = axes[i][j]
+            ax.plot(t, data.e[rows, i], color="C0", linewidth=1.0)
+            ax.plot(t, data.lower[rows, i], **_BOUND_STYLE)
+            ax.plot(t, data.upper[rows, i], **_BOUND_STYLE)
+            ax.grid(True, alpha=0.3)
+            ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3))
+            if i == 0:
+                ax.set_title(f"hold {index + 1} (t = {start:.3g} s)", fontsize=9)
+            if j == 0:
+                ax.set_ylabel(f"{name} [{unit}]")
+            if i == m - 1:
+                ax.set_xlabel("t − hold start [s]")
+    return _save(fig, path)
+
+
+def _plot_torques(data: _RunData, path: Path, title: str) -> Path:
+    robot, log = data.robot, data.log
+    names = robot.joint_names
+    n = robot.nv
+    fig, axes = _figure(n, 1, 9.0, 1.0 + 1.5 * n, title)
+    tau = log.tau[data.idx]
+    saturated = log.saturated[data.idx]
+    for j in range(n):
+        ax = axes[j][0]
+        _shade_holds(ax, data.plan, data.t)
+        if len(data.t):
+            ax.plot(data.t, tau[:, j], color=f"C{j % 10}", linewidth=1.0)
+            if np.any(saturated):
+                ax.plot(data.t[saturated], tau[saturated, j], ".", color="C3", markersize=2, label="saturated")
+                ax.legend(loc="upper right", fontsize=8)
+        else:
+            _empty_note(ax)
+        label = names[j] if j < len(names) else f"joint {j + 1}"
+        ax.set_ylabel(f"τ {label} [N m]", fontsize=8)
+        ax.grid(True, alpha=0.3)
+    axes[-1][0].set_xlabel("t [s]")
+    return _save(fig, path)
+
+
+def _plot_null_deflection(data: _RunData, path: Path, title: str) -> Path:
+    fig, axes = _figure(1, 1, 8.0, 4.0, title)
+    ax = axes[0][0]
+    log = data.log
+    for index, start, _stop, rows, (first, _end) in data.holds:
+        steps = data.idx[rows]
+        deflection = _deflection(data.robot, np.vstack([log.q[first][None, :], log.q[steps]]))[1:]
+        ax.plot(log.t[steps] - start, deflection, linewidth=1.0, label=f"hold {index + 1}")
+    if data.holds:
+        ax.legend(loc="best", fontsize=8, ncol=max(1, len(data.holds) // 8))
+    else:
+        _empty_note(ax, "no hold reached")
+    ax.set_xlabel("t − hold start [s]")
+    ax.set_ylabel("‖q − q(hold start)‖ [rad]")
+    ax.grid(True, alpha=0.3)
+    return _save(fig, path)
+
+
+def _plot_observer(data: _RunData, path: Path, title: str) -> Path:
+    labels = _force_labels(data.robot)
+    m = len(labels)
+    fig, axes = _figure(m, 1, 9.0, 1.0 + 1.7 * m, title)
+    for i, (name, unit) in enumerate(labels):
+        ax = axes[i][0]
+        _shade_holds(ax, data.plan, data.t)
+        if len(data.t):
+            ax.plot(data.t, data.truth[:, i], color="k", linewidth=1.2, label="J#ᵀτ_d (truth)")
+            ax.plot(data.t, data.estimate[:, i], color="C1", linewidth=1.0, linestyle="--", label="J#ᵀτ̂ (estimate)")
+            if i == 0:
+                ax.legend(loc="upper right", fontsize=8)
+        else:
+            _empty_note(ax)
+        ax.set_ylabel(f"{name} [{unit}]")
+        ax.grid(True, alpha=0.3)
+    axes[-1][0].set_xlabel("t [s]")
+    return _save(fig, path)
+
+
+# ---------------------------------------------------------------------------------------------------- public
+
+
+def plot_run(
+    robot: Robot, plan: Plan, log: SimLog, funnel: FunnelSpec, out_dir: Path, *, title: str = ""
+) -> list[Path]:
+    """Draw the figures of one run into ``out_dir`` (created if missing).
+
+    Files: ``phase.png`` (end-effector path in the x–y plane, set points and start; Fig. 4), ``errors.png``
+    (each error row against time with the funnel bounds, holds shaded; Figs. 5–6), ``hold_errors.png`` (the
+    errors of each hold zoomed in, with the bounds), ``torques.png`` (applied joint torques, saturated steps
+    marked; Fig. 7), ``null_deflection.png`` (``‖q − q(hold start)‖`` during each hold) and, when the log has
+    the ``"tau_hat"`` diagnostic, ``observer.png`` (task-space estimate ``J#ᵀτ̂`` against the truth ``J#ᵀτ_d``).
+
+    Args:
+        robot: The robot whose kinematics define the error.
+        plan: The run's plan.
+        log: The run (a partial log of a diverged run is fine).
+        funnel: The scenario's funnel (expanded per row by :func:`nsppc.metrics.task_funnel`).
+        out_dir: Folder for the PNG files.
+        title: Prefix of each figure's title.
+
+    Returns:
+        The paths written, in the order above.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    has_observer = "tau_hat" in log.diagnostics
+    data = _RunData(robot, plan, log, funnel, forces=has_observer)
+    head = f"{title}: " if title else ""
+    tail = f" (diverged at t = {float(log.t[-1]):.4g} s)" if log.diverged and len(log) else ""
+    paths = [
+        _plot_phase(data, out / "phase.png", f"{head}end-effector path{tail}"),
+        _plot_errors(data, out / "errors.png", f"{head}task error and funnel{tail}"),
+        _plot_hold_errors(data, out / "hold_errors.png", f"{head}errors during the holds"),
+        _plot_torques(data, out / "torques.png", f"{head}joint torques{tail}"),
+        _plot_null_deflection(data, out / "null_deflection.png", f"{head}null-space deflection during the holds"),
+    ]
+    if has_observer:
+        paths.append(_plot_observer(data, out / "observer.png", f"{head}task-space disturbance estimate{tail}"))
+    return paths
+
+
+def plot_comparison(
+    runs: Mapping[str, tuple[Robot, Plan, SimLog]], funnel: FunnelSpec, out_path: Path, *, title: str
+) -> Path:
+    """Hold errors of several controllers on the same axes, with the funnel bounds of the first run.
+
+    One column per hold, one row per error row; each controller is one colour. The bounds are those the funnel
+    has on the first run's error (the funnel restarts from each run's own error, so other runs' bounds differ a
+    little during the moves and hardly during the holds).
+
+    Args:
+        runs: Controller name -> ``(robot, plan, log)``, in drawing order; the first run gives the bounds.
+        funnel: The scenario's funnel (expanded per row by :func:`nsppc.metrics.task_funnel`).
+        out_path: The PNG file (its folder is created if missing).
+        title: Figure title.
+
+    Returns:
+        ``out_path``.
+    """
+    path = Path(out_path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    items: Sequence[tuple[str, tuple[Robot, Plan, SimLog]]] = list(runs.items())
+    datas = [(name, _RunData(robot, plan, log, funnel, forces=False)) for name, (robot, plan, log) in items]
+    if not datas:
+        fig, axes = _figure(1, 1, 6.0, 3.0, title)
+        _empty_note(axes[0][0], "no runs")
+        return _save(fig, path)
+    first_robot = items[0][1][0]
+    labels = _row_labels(first_robot)
+    m = len(labels)
+    hold_count = max(len(plan.holds) for _, (_, plan, _) in items)
+    n = max(1, hold_count)
+    fig, axes = _figure(m, n, 1.5 + 2.8 * n, 1.0 + 1.8 * m, title)
+    if hold_count == 0:
+        _empty_note(axes[0][0], "no holds")
+    reached = [False] * n
+    for c, (name, data) in enumerate(datas):
+        for index, start, _stop, rows, _ in data.holds:
+            reached[index] = True
+            t = data.t[rows] - start
+            for i in range(min(m, data.e.shape[1])):
+                axes[i][index].plot(t, data.e[rows, i], color=f"C{c % 10}", linewidth=1.0, label=name)
+                if c == 0:
+                    axes[i][index].plot(t, data.lower[rows, i], **_BOUND_STYLE)
+                    axes[i][index].plot(t, data.upper[rows, i], **_BOUND_STYLE)
+    for j in range(n):
+        for i, (row_name, unit) in enumerate(labels):
+            ax = axes[i][j]
+            ax.grid(True, alpha=0.3)
+            ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3))
+            if j == 0:
+                ax.set_ylabel(f"{row_name} [{unit}]")
+            if i == m - 1:
+                ax.set_xlabel("t − hold start [s]")
+        if hold_count:
+            axes[0][j].set_title(f"hold {j + 1}" + ("" if reached[j] else " (not reached)"), fontsize=9)
+    handles = [
+        axes[0][0].plot([], [], color=f"C{c % 10}", linewidth=1.5, label=name)[0] for c, (name, _) in enumerate(datas)
+    ]
+    handles.append(axes[0][0].plot([], [], **_BOUND_STYLE, label=f"funnel ({datas[0][0]})")[0])
+    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 6), fontsize=8)
+    return _save(fig, path)

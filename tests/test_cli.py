@@ -1,0 +1,104 @@
+"""The nsppc command line end to end: a short run writes every file; every error is one line and non-zero."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import ROOT
+from nsppc.simlog import SimLog
+
+
+def short_config(tmp_path: Path, **changes: object) -> Path:
+    data = yaml.safe_load((ROOT / "configs/paper_planar_minjerk.yaml").read_text())
+    data["robot"]["urdf"] = str(ROOT / "urdf/planar3/planar3.urdf")
+    data["reference"] = {"setpoints": [[0.3, 2.1]], "move_time": 0.5, "hold_time": 0.3, "profile": "minjerk"}
+    data["output"] = {"html": False}
+    for path, value in changes.items():
+        section, key = path.split("__")
+        data.setdefault(section, {})[key] = value
+    file = tmp_path / "short.yaml"
+    file.write_text(yaml.safe_dump(data))
+    return file
+
+
+def nsppc(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "nsppc", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_run_writes_log_metrics_and_plots(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    result = nsppc("run", str(short_config(tmp_path)), "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "funnel violations 0" in result.stdout
+    names = {p.name for p in out.iterdir()}
+    assert {"log.npz", "metrics.json", "phase.png", "errors.png", "torques.png"} <= names
+    assert not [n for n in names if n.startswith(".") or n.endswith(".tmp")]
+    metrics = json.loads((out / "metrics.json").read_text())
+    for key in (
+        "controller",
+        "robot",
+        "task",
+        "steps",
+        "wall_time_s",
+        "diverged",
+        "funnel_violations",
+        "min_funnel_margin",
+        "max_torque",
+        "holds",
+    ):
+        assert key in metrics, key
+    assert metrics["steps"] == 800 and metrics["diverged"] is False and len(metrics["holds"]) == 1
+    hold = metrics["holds"][0]
+    for key in ("max_error", "rms_error", "final_error", "null_deflection", "settle_time", "observer_error"):
+        assert key in hold, key
+    log = SimLog.load(out / "log.npz")
+    assert len(log) == 800 and np.all(np.isfinite(log.q))
+
+
+def test_diverging_run_keeps_its_partial_log_and_says_so(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    config = short_config(tmp_path, simulation__max_speed=0.05)  # the first move is faster than this
+    result = nsppc("run", str(config), "--out", str(out), "--no-plots")
+    assert result.returncode == 3
+    assert result.stderr.count("\n") == 1 and "run diverged: v exceeds max_speed at t=" in result.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["diverged"] is True and "max_speed" in metrics["diverged_cause"]
+    log = SimLog.load(out / "log.npz")
+    assert 0 < len(log) < 800 and log.diverged is not None
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["run", "nope.yaml"], "nsppc: error: config file not found: nope.yaml"),
+        (["run", "{bad}"], "nsppc: error: config file not found"),
+    ],
+)
+def test_errors_are_one_line(args: list[str], message: str) -> None:
+    result = nsppc(*args)
+    assert result.returncode == 1
+    assert result.stderr.startswith(message) and result.stderr.count("\n") == 1
+    assert "Traceback" not in result.stderr
+
+
+def test_config_errors_are_one_line(tmp_path: Path) -> None:
+    config = short_config(tmp_path, controller__k1=-3)
+    result = nsppc("run", str(config))
+    assert result.returncode == 1
+    assert result.stderr == "nsppc: error: controller: k1 must be > 0 [1/s], got -3.0\n"
+    unknown = short_config(tmp_path, simulation__dtt=0.001)
+    result = nsppc("run", str(unknown))
+    assert result.returncode == 1 and "simulation.dtt: unknown key (did you mean 'dt'?)" in result.stderr
+
+
+@pytest.mark.parametrize("command", [[], ["run"], ["bench"]])
+def test_help(command: list[str]) -> None:
+    result = nsppc(*command, "--help")
+    assert result.returncode == 0 and "usage: nsppc" in result.stdout

@@ -1,0 +1,154 @@
+"""Config parsing: every shipped config loads; bad input gives a ConfigError naming the key path."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from conftest import ROOT
+from nsppc import ConfigError, PPCParams
+from nsppc.config import load_config, parse_config
+from nsppc.experiment import build_scenario
+
+CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
+BASE = {
+    "robot": {
+        "urdf": str(ROOT / "urdf/planar3/planar3.urdf"),
+        "ee_frame": "ee",
+        "task": "xy",
+        "x0": [0.4, 2.0],
+        "q_guess": [0.5, 1.3, 1.3],
+        "gravity": [0.0, -9.81, 0.0],
+    },
+    "controller": {"type": "ppc"},
+    "reference": {"setpoints": [[0.3, 2.1]], "move_time": 1.0, "hold_time": 0.5},
+}
+
+
+def with_changes(path: str, value: object) -> dict:  # type: ignore[type-arg]
+    """BASE with the value at a dotted key path replaced (or added)."""
+    data = yaml.safe_load(yaml.safe_dump(BASE))
+    node = data
+    keys = path.split(".")
+    for key in keys[:-1]:
+        node = node.setdefault(key, {})
+    node[keys[-1]] = value
+    return data
+
+
+def parse(data: dict) -> object:  # type: ignore[type-arg]
+    return parse_config(data, ROOT, "test")
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+def test_every_shipped_config_loads_and_builds(path: Path) -> None:
+    config = load_config(path)
+    scenario = build_scenario(config)
+    assert scenario.duration > 0 and len(scenario.plan.holds) >= 1
+
+
+def test_paper_config_has_the_paper_gains() -> None:
+    config = load_config(ROOT / "configs/paper_planar_step.yaml")
+    params = config.controller.params
+    assert isinstance(params, PPCParams)
+    assert (params.kp, params.k1, params.gamma, params.barrier_weight) == (50.0, 10.0, 0.1, 1.0)
+    assert len(config.reference.points) == 6 and config.reference.profile == "step"
+    assert config.disturbances[0].torque == (-10.0, -20.0, 10.0) and config.disturbances[0].during == "holds"
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "message"),
+    [
+        (
+            "robot.ee_frme",
+            "ee",
+            r"robot.ee_frme: unknown key \(did you mean 'ee_frame'\?\); valid keys here: .*ee_frame",
+        ),
+        ("controller.k_1", 10, r"controller.k_1: unknown key \(did you mean 'k1'\?\)"),
+        ("simulaton", {}, r"simulaton: unknown key \(did you mean 'simulation'\?\)"),
+        ("controller.k1", "ten", r"controller.k1: expected a number, got 'ten'"),
+        ("controller.k1", -1.0, r"controller: k1 must be > 0 \[1/s\], got -1.0"),
+        ("controller.kp", [[50, 1], [0, 50]], r"controller: kp must be symmetric"),
+        ("controller.kp", [[1, 0], [0, -1]], r"controller: kp must be positive definite"),
+        ("controller.observer", "kalman", r"unknown observer 'kalman'; choose one of adaptive, momentum, none"),
+        ("controller.type", "lqr", r"controller.type: 'lqr' is not one of impedance, pid_joint, pid_task, ppc"),
+        ("funnel.rho_inf", 0.0, r"funnel: funnel rho_inf must be positive, got 0.0"),
+        ("funnel.delta", 1.5, r"funnel: funnel delta must be in \(0, 1\], got 1.5"),
+        ("funnel.delta", 0.0, r"funnel delta must be in \(0, 1\]"),
+        ("simulation.dt", 0.0, r"simulation.dt: must be > 0 \[s\], got 0.0"),
+        ("simulation.dt", -0.001, r"simulation.dt: must be > 0"),
+        ("simulation.integrator", "rk45", r"simulation.integrator: 'rk45' is not one of rk4, euler"),
+        ("robot.task", "xyzw", r"robot.task: 'xyzw' is not one of xy, xyz, pose"),
+        ("robot.gravity", [0, -9.81], r"robot.gravity: expected 3 numbers"),
+        ("robot.urdf", "missing.urdf", r"robot.urdf: file not found: missing.urdf"),
+        ("reference.profile", "linear", r"reference.profile: 'linear' is not one of step, minjerk"),
+        ("reference.move_time", 0, r"reference.move_time: must be > 0 \[s\]"),
+        ("reference.setpoints", [[0.3]], r"reference.setpoints: expected a list of \[x, y\] or \[x, y, z\] points"),
+        ("disturbances", [{"type": "push"}], r"disturbances\[0\].type: 'push' is not one of force, joint_torque"),
+        ("disturbances", [{"type": "force", "link": "link2", "force": [1, 0]}], r"disturbances\[0\].force: expected 3"),
+        (
+            "disturbances",
+            [{"type": "joint_torque", "torque": [1, 2], "start": 2, "stop": 1}],
+            r"stop \(1.0 s\) must be after",
+        ),
+        (
+            "disturbances",
+            [{"type": "joint_torque", "torque": [1, 2], "strat": 2}],
+            r"disturbances\[0\].strat: unknown key",
+        ),
+        ("output.fps", "fast", r"output.fps: expected a number, got 'fast'"),
+    ],
+)
+def test_bad_values_name_the_key_path(path: str, value: object, message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        parse(with_changes(path, value))
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "message"),
+    [
+        ("reference.setpoints", [[5.0, 0.0]], r"reference.setpoints\[0\]: \[5.0, 0.0\] is out of reach of planar3"),
+        ("disturbances", [{"type": "force", "link": "link9", "force": [1, 0, 0]}], r"unknown link 'link9'.*link2"),
+        ("disturbances", [{"type": "joint_torque", "torque": [1, 2]}], r"disturbances\[0\].torque: expected 3 values"),
+        ("robot.q0", [0.1, 0.2], r"robot.q0: expected 3 values for planar3, got 2"),
+        ("controller.kp", [1, 2, 3], r"controller: kp must be a scalar, 2 diagonal entries or 2x2"),
+        ("simulation.physics_dt", 0.0003, r"physics_dt \(0.0003 s\) must divide dt \(0.001 s\)"),
+    ],
+)
+def test_errors_that_need_the_robot_are_raised_before_the_run(path: str, value: object, message: str) -> None:
+    data = with_changes(path, value)
+    if path == "robot.q0":
+        del data["robot"]["x0"]
+    with pytest.raises(ConfigError, match=message):
+        build_scenario(parse_config(data, ROOT, "test"))  # type: ignore[arg-type]
+
+
+def test_missing_file_invalid_yaml_and_unsafe_tags(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"config file not found: .*nope.yaml"):
+        load_config(tmp_path / "nope.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("robot: [1, 2\n")
+    with pytest.raises(ConfigError, match=r"bad.yaml: invalid YAML at line 2"):
+        load_config(bad)
+    unsafe = tmp_path / "unsafe.yaml"
+    unsafe.write_text("robot: !!python/object/apply:os.system ['echo pwned']\n")
+    with pytest.raises(ConfigError, match=r"unsafe.yaml: invalid YAML .*python/object/apply"):
+        load_config(unsafe)
+
+
+def test_required_sections_and_exclusive_keys() -> None:
+    with pytest.raises(ConfigError, match=r"reference: required section"):
+        parse({"robot": BASE["robot"]})
+    data = with_changes("robot.example", "panda")
+    with pytest.raises(ConfigError, match=r"robot: give exactly one of 'urdf' .* or 'example'"):
+        parse(data)
+    with pytest.raises(ConfigError, match=r"controller.funnel: the funnel is a top-level section"):
+        parse(with_changes("controller.funnel", {"rho_inf": 0.1}))
+
+
+def test_configs_are_frozen() -> None:
+    config = parse(BASE)
+    with pytest.raises(AttributeError):
+        config.name = "other"  # type: ignore[attr-defined]

@@ -1,0 +1,111 @@
+"""Figures: every file is written atomically as a valid PNG, for full, diverged and empty logs and every task."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import PANDA_READY
+from nsppc import FunnelSpec, Robot, Setpoints
+from nsppc.plots import PLOT_FILES, plot_comparison, plot_run
+from nsppc.reference import SetpointPlan
+from nsppc.simlog import SimLog
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+DT = 0.01
+
+
+def make_log(
+    robot: Robot, plan: SetpointPlan, steps: int, *, tau_hat: bool, diverged: str | None = None, seed: int = 0
+) -> SimLog:
+    """A log that drifts from the start towards each set point's IK solution, with a little null motion."""
+    rng = np.random.default_rng(seed)
+    n = robot.nv
+    t = DT * np.arange(steps, dtype=float)
+    q = np.empty((steps, robot.nq))
+    guess = PANDA_READY.copy() if robot.nv == 7 else np.array([0.4, 0.7, 0.5])
+    current = guess.copy()
+    for k, tk in enumerate(t):
+        target = plan.sample(float(tk))
+        goal = robot.solve_ik(target.position, current, target.rotation)
+        current = current + 0.2 * (goal - current) + 1e-4 * rng.standard_normal(n)
+        q[k] = current
+    tau_d = np.tile(rng.standard_normal(n), (steps, 1))
+    diagnostics = {"tau_hat": tau_d + 0.1 * rng.standard_normal((steps, n))} if tau_hat else {}
+    tau = rng.standard_normal((steps, n))
+    return SimLog(
+        t=t,
+        q=q,
+        v=np.zeros((steps, n)),
+        tau=tau,
+        tau_cmd=tau,
+        tau_d=tau_d,
+        x=np.array([robot.task_position(qk) for qk in q]).reshape(steps, len(robot.task_position(guess))),
+        saturated=rng.random(steps) < 0.05,
+        diagnostics=diagnostics,
+        meta={"dt": DT},
+        diverged=diverged,
+    )
+
+
+def planar_plan(robot: Robot) -> SetpointPlan:
+    x0 = robot.task_position(np.array([0.4, 0.7, 0.5]))
+    points = [x0 + [0.1, -0.05], x0 + [-0.05, 0.1], x0]
+    return Setpoints(points, move_time=0.2, hold_time=0.2).plan(0.0, x0, None)
+
+
+def check_pngs(out: Path, expected: list[str], paths: list[Path]) -> None:
+    assert [p.name for p in paths] == expected
+    assert sorted(p.name for p in out.iterdir()) == sorted(expected)  # nothing else: no temporary files
+    for path in paths:
+        data = path.read_bytes()
+        assert data.startswith(PNG_SIGNATURE), path
+        assert len(data) > 5000, path
+
+
+def test_plot_run_writes_every_figure(planar: Robot, tmp_path: Path) -> None:
+    plan = planar_plan(planar)
+    log = make_log(planar, plan, 120, tau_hat=True)
+    out = tmp_path / "figures" / "run"  # created if missing
+    paths = plot_run(planar, plan, log, FunnelSpec(), out, title="hand-made")
+    check_pngs(out, list(PLOT_FILES), paths)
+    again = plot_run(planar, plan, log, FunnelSpec(), out)  # overwriting leaves no temporary file either
+    check_pngs(out, list(PLOT_FILES), again)
+
+
+def test_plot_run_without_an_observer_skips_its_figure(planar: Robot, tmp_path: Path) -> None:
+    plan = planar_plan(planar)
+    paths = plot_run(planar, plan, make_log(planar, plan, 120, tau_hat=False), FunnelSpec(), tmp_path)
+    check_pngs(tmp_path, [name for name in PLOT_FILES if name != "observer.png"], paths)
+
+
+@pytest.mark.parametrize("steps", [50, 1, 0])
+def test_plot_run_handles_diverged_and_empty_logs(planar: Robot, tmp_path: Path, steps: int) -> None:
+    plan = planar_plan(planar)
+    log = make_log(planar, plan, steps, tau_hat=True, diverged="v not finite at t=0.5 s")
+    paths = plot_run(planar, plan, log, FunnelSpec(), tmp_path, title="diverged")
+    check_pngs(tmp_path, list(PLOT_FILES), paths)
+
+
+def test_plot_run_handles_the_pose_task(panda_pose: Robot, tmp_path: Path) -> None:
+    x0, R0 = panda_pose.ee_pose(PANDA_READY)
+    reference = Setpoints([x0 + [0.03, 0.0, -0.02]], move_time=0.1, hold_time=0.1, orientations=[[3.0, 0.1, 0.0]])
+    plan = reference.plan(0.0, x0, R0)
+    log = make_log(panda_pose, plan, 20, tau_hat=True)
+    paths = plot_run(panda_pose, plan, log, FunnelSpec(rho_inf=0.01), tmp_path)
+    check_pngs(tmp_path, list(PLOT_FILES), paths)
+
+
+def test_plot_comparison_writes_one_png(planar: Robot, tmp_path: Path) -> None:
+    plan = planar_plan(planar)
+    runs = {
+        "ppc": (planar, plan, make_log(planar, plan, 120, tau_hat=True, seed=1)),
+        "baseline": (planar, plan, make_log(planar, plan, 120, tau_hat=False, seed=2)),
+        "diverged": (planar, plan, make_log(planar, plan, 50, tau_hat=False, diverged="tau not finite", seed=3)),
+    }
+    out = tmp_path / "cmp" / "holds.png"
+    path = plot_comparison(runs, FunnelSpec(), out, title="comparison")
+    assert path == out
+    check_pngs(out.parent, ["holds.png"], [path])
