@@ -17,8 +17,9 @@ from .errors import (
 from .funnel import Funnel, FunnelSpec
 from .nullspace import Decomposition, NullSpaceBasis, SingularityDamping
 from .ppc import PPCController, PPCParams
-from .protocol import Command, Controller, controller_factory, controller_types, register_controller
+from .protocol import Command, Controller, ControllerType, controller_type, controller_types, register_controller
 from .reference import RefSample, Setpoints, Trajectory
+from .replay import ReplayError, export_html
 from .robot import Robot, Terms
 
 __all__ = [
@@ -26,6 +27,7 @@ __all__ = [
     "ConfigError",
     "Controller",
     "ControllerError",
+    "ControllerType",
     "Decomposition",
     "Funnel",
     "FunnelError",
@@ -35,6 +37,7 @@ __all__ = [
     "PPCController",
     "PPCParams",
     "RefSample",
+    "ReplayError",
     "Robot",
     "RobotModelError",
     "Setpoints",
@@ -44,7 +47,8 @@ __all__ = [
     "Terms",
     "Trajectory",
     "URDFError",
-    "controller_factory",
+    "controller_type",
     "controller_types",
+    "export_html",
     "register_controller",
 ]
