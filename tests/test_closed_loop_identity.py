@@ -21,7 +21,7 @@ from nsppc.task import task_error
 
 def closed_loop_residuals(robot: Robot, q0: np.ndarray, reference: Setpoints, seed: int) -> dict[str, float]:
     rng = np.random.default_rng(seed)
-    controller = PPCController(robot, reference, PPCParams(observer="momentum"))
+    controller = PPCController(robot, reference, PPCParams(observer="momentum", control_period=1e-3))
     n = robot.nv
     v0 = 0.1 * rng.standard_normal(n)
     controller.reset(0.0, q0, v0)

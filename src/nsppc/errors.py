@@ -50,6 +50,10 @@ class SimulationDiverged(NsppcError):  # noqa: N818  (a state, named as users sa
         self.log = log
 
 
+class NsppcWarning(UserWarning):
+    """A setting that works but is likely to misbehave (for example gains too fast for the control period)."""
+
+
 class ConfigError(NsppcError):
     """An experiment configuration has an unknown key, a value of the wrong type, or a value out of range."""
 

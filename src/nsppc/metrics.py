@@ -28,6 +28,10 @@ Run metrics (:class:`RunMetrics`):
       [-]: 1 at the funnel's centre side, 0 on a bound, negative outside; ``None`` without funnel steps.
     * ``max_torque``: ``max_k max_j |τ_j|`` of the applied (saturated) torque [N m]; 0 for an empty log.
     * ``saturated_steps``: number of steps at which some joint torque was clipped.
+    * ``funnel_widenings``: how many times the controller widened its own funnel after the error reached a
+      bound (PPC's ``funnel_recovery: widen``; the logged diagnostic ``"widenings"`` at the last step), ``None``
+      for a controller without that diagnostic. The violations above are counted against the scenario's
+      funnel, never against a widened one.
     * ``peak_hold_error``: the largest ``max_error`` of the holds [m]; ``None`` without holds.
     * ``peak_hold_orientation_error``: the largest ``max_orientation_error`` [rad]; ``None`` unless pose.
 
@@ -137,6 +141,7 @@ class RunMetrics:
         min_funnel_margin: Smallest distance to a bound divided by ρ (negative outside), or ``None``.
         max_torque: Largest applied ``|τ_j|`` [N m].
         saturated_steps: Steps with a clipped torque.
+        funnel_widenings: Widenings of the controller's own funnel, or ``None``.
         peak_hold_error: Largest hold ``max_error`` [m], or ``None`` without holds.
         peak_hold_orientation_error: Largest hold ``max_orientation_error`` [rad], or ``None``.
         holds: One entry per hold reached by the log.
@@ -154,6 +159,7 @@ class RunMetrics:
     min_funnel_margin: float | None
     max_torque: float
     saturated_steps: int
+    funnel_widenings: int | None
     peak_hold_error: float | None
     peak_hold_orientation_error: float | None
     holds: tuple[HoldMetrics, ...]
@@ -452,6 +458,9 @@ def compute_metrics(
         min_funnel_margin=min_margin,
         max_torque=float(np.max(np.abs(log.tau))) if log.tau.size else 0.0,
         saturated_steps=int(np.count_nonzero(log.saturated)),
+        funnel_widenings=(
+            int(log.diagnostics["widenings"][-1]) if "widenings" in log.diagnostics and len(log) else None
+        ),
         peak_hold_error=peak,
         peak_hold_orientation_error=peak_rot,
         holds=tuple(holds),

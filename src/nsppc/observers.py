@@ -28,7 +28,9 @@ class DisturbanceObserver(Protocol):
     def reset(self, terms: Terms) -> None:
         """Start from the measured state's terms with a zero estimate."""
 
-    def update(self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray) -> None:
+    def update(
+        self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray, saturated: bool
+    ) -> None:
         """Advance the estimate by ``dt`` [s].
 
         Args:
@@ -37,6 +39,7 @@ class DisturbanceObserver(Protocol):
             Jsharp: ``J#`` of the current state ``(n, m)``.
             z: Current residual task velocity ``(m,)``.
             tau: Torque applied since the previous update ``(n,)`` [N m].
+            saturated: Whether that torque was clipped to the actuator limits.
         """
 
 
@@ -54,7 +57,9 @@ class NoObserver:
     def reset(self, terms: Terms) -> None:
         """Nothing to reset."""
 
-    def update(self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray) -> None:
+    def update(
+        self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray, saturated: bool
+    ) -> None:
         """Nothing to update."""
 
 
@@ -81,8 +86,16 @@ class AdaptiveObserver:
         """Zero the estimate."""
         self._tau_hat = np.zeros_like(self._tau_hat)
 
-    def update(self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray) -> None:
-        """One Euler step of eq. (31)."""
+    def update(
+        self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray, saturated: bool
+    ) -> None:
+        """One Euler step of eq. (31); none while the torque is saturated (conditional-integration anti-windup).
+
+        Under saturation ``z`` grows because the actuators cannot follow, not because of a disturbance; learning
+        from it would wind the estimate up.
+        """
+        if saturated:
+            return
         self._tau_hat = self._tau_hat - dt * (self.Gamma_inv @ (Jsharp @ z))
 
 
@@ -117,8 +130,13 @@ class MomentumObserver:
         self._integral = np.zeros_like(self._integral)
         self._drift = terms.C.T @ terms.v - terms.g
 
-    def update(self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray) -> None:
-        """Integrate the momentum balance over the last period (explicit Euler) and update the residual."""
+    def update(
+        self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray, saturated: bool
+    ) -> None:
+        """Integrate the momentum balance over the last period (explicit Euler) and update the residual.
+
+        ``tau`` is the applied (clipped) torque, so saturation needs no special care here.
+        """
         self._integral = self._integral + dt * (tau + self._drift + self._r)
         self._r = self.gain * (terms.M @ terms.v - self._p0 - self._integral)
         self._drift = terms.C.T @ terms.v - terms.g

@@ -19,12 +19,14 @@ stiffer than a 1 ms loop can hold on its orientation rows (the Panda's pose task
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from .errors import ControllerError, list_choices
+from .errors import ControllerError, NsppcWarning, list_choices
 from .funnel import Funnel, FunnelSpec
 from .nullspace import Decomposition, NullSpaceBasis, SingularityDamping
 from .observers import OBSERVERS, AdaptiveObserver, DisturbanceObserver, MomentumObserver, NoObserver
@@ -34,6 +36,9 @@ from .robot import Robot
 from .task import task_error
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
+FUNNEL_RECOVERIES: tuple[str, ...] = ("widen", "clamp")
+#: ``ω · dt`` above which a mode of the sampled loop is reported as too fast for the control period.
+SAMPLE_TIME_LIMIT = 0.15
 Gain = float | tuple[float, ...] | tuple[tuple[float, ...], ...]
 
 
@@ -125,6 +130,20 @@ class PPCParams:
         klam: Null-space damping ``Kλ`` (eq. 32) overriding :attr:`null_damping` (r×r).
         posture: Desired posture ``q_d`` of the null-space spring; ``None`` uses the configuration at reset.
         singularity: Damping of the inverses near singular configurations.
+        control_period: The control period the controller will run at [s], if known in advance. It caps the
+            inertia-scaled barrier at ``max_barrier_step / control_period`` and runs the sample-time check at
+            reset; otherwise the check runs on the first measured period.
+        max_barrier_step: Largest ``barrier_frequency · control_period`` the inertia-scaled barrier is allowed
+            [-]; the Panda's pose task diverged at 0.2 and held at 0.1 (1 ms, measured).
+        funnel_recovery: What happens when the error reaches a funnel bound (the sampled loop can overshoot a
+            barrier that is too stiff for its period): ``"widen"`` restarts the funnel around the current error
+            (ρ0 = ρ∞ + rho0_margin·|e|) with ρ∞ multiplied by ``widen_factor`` for the rest of the run, counted
+            in the ``widenings`` diagnostic; ``"clamp"`` keeps the funnel
+            and clamps the transformed error just inside the bound (flagged by ``inside`` = 0).
+        widen_factor: Factor (>= 1) on ρ∞ at each widening [-].
+        torque_limits: Actuator limits per joint [N m]; the torque is clipped to them and, while a joint is
+            clipped, the adaptive observer stops integrating (conditional-integration anti-windup). ``None``:
+            no limits.
     """
 
     funnel: FunnelSpec = field(default_factory=FunnelSpec)
@@ -144,9 +163,26 @@ class PPCParams:
     klam: Gain | None = None
     posture: tuple[float, ...] | None = None
     singularity: SingularityDamping = field(default_factory=SingularityDamping)
+    control_period: float | None = None
+    max_barrier_step: float = 0.1
+    funnel_recovery: str = "widen"
+    widen_factor: float = 2.0
+    torque_limits: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         _positive(self.k1, "k1", "[1/s]")
+        _positive(self.max_barrier_step, "max_barrier_step", "[-]")
+        if not (np.isfinite(self.widen_factor) and self.widen_factor >= 1.0):
+            raise ControllerError(f"widen_factor must be >= 1, got {self.widen_factor}")
+        if self.control_period is not None:
+            _positive(self.control_period, "control_period", "[s]")
+        if self.funnel_recovery not in FUNNEL_RECOVERIES:
+            raise ControllerError(
+                f"unknown funnel_recovery {self.funnel_recovery!r}; choose one of {list_choices(FUNNEL_RECOVERIES)}"
+            )
+        if self.torque_limits is not None:
+            for i, limit in enumerate(self.torque_limits):
+                _positive(limit, f"torque_limits[{i}]", "[N m]")
         _positive(self.kp_rate, "kp_rate", "[1/s]")
         _positive(self.barrier_frequency, "barrier_frequency", "[rad/s]")
         _positive(self.observer_rate, "observer_rate", "[1/s]")
@@ -175,7 +211,8 @@ class PPCController:
     distance to a funnel bound divided by ρ), ``inside`` (1.0 or 0.0), ``V`` (``½ξᵀPξ + ½zᵀMx z``, the task
     Lyapunov terms the controller can compute; add ``½ τ̃ᵀ Γ τ̃`` with the true ``τ_d`` for the full function),
     ``V_null`` (``½λᵀMλλ + ½q̃ᵀKv q̃``), ``sigma_min`` (of ``J``), ``singular`` (1.0 when the inverses are damped),
-    ``segment`` (index of the current set point).
+    ``segment`` (index of the current set point), ``widenings`` (how many times the funnel was widened so
+    far), ``saturated`` (1.0 when the torque was clipped to ``torque_limits``).
     """
 
     name = "ppc"
@@ -210,6 +247,68 @@ class PPCController:
         self._segment = -1
         self._t_previous: float | None = None
         self._tau_previous = np.zeros(n)
+        self._saturated_previous = False
+        self._limits = None if p.torque_limits is None else np.asarray(p.torque_limits, dtype=float)
+        if self._limits is not None and self._limits.shape != (n,):
+            raise ControllerError(f"torque_limits must have {n} entries (one per joint), got {self._limits.size}")
+        self._row_inertia = np.ones(m)
+        self._rho_inf = np.ones(m)
+        self._slope0 = 1.0
+        self.widenings = 0
+        self._rho_inf_scale = 1.0
+        #: Messages of the sample-time check (also issued as :class:`nsppc.errors.NsppcWarning`).
+        self.warnings: list[str] = []
+        self._checked_period = False
+
+    def barrier_frequencies(self) -> FloatArray:
+        """Natural frequency of the funnel barrier of each task row near zero error at ρ = ρ∞ [rad/s].
+
+        The barrier acts as a spring ``P_i L̇(0)² / ρ∞_i²`` on the row's inertia ``1/(J M⁻¹ Jᵀ)_ii`` at reset.
+        """
+        return np.sqrt(self.P / self._row_inertia) * self._slope0 / self._rho_inf
+
+    def sample_time_warnings(self, dt: float) -> list[str]:
+        """What the control period ``dt`` [s] cannot hold: modes with ``ω · dt`` beyond :data:`SAMPLE_TIME_LIMIT`.
+
+        The discrete-time limit depends on the task inertia through the barrier (a light wrist makes the same
+        ``P`` much stiffer), so it is checked per task row. The ``kp``, ``k1`` and null-space rates are checked
+        against ``rate · dt <= 0.5``.
+        """
+        p = self.params
+        messages = []
+        for i, omega in enumerate(self.barrier_frequencies()):
+            if omega * dt > SAMPLE_TIME_LIMIT:
+                messages.append(
+                    f"task row {i}: the funnel barrier's natural frequency is {omega:.3g} rad/s; at a control period "
+                    f"of {dt:.3g} s (omega*dt = {omega * dt:.2f} > {SAMPLE_TIME_LIMIT}) the sampled loop can leave "
+                    "the funnel or diverge: lower barrier_weight or barrier_frequency, raise rho_inf, or shorten "
+                    "the period"
+                )
+        kp_rate = p.kp_rate if self._kp is None else float(np.max(np.linalg.eigvals(self._kp / self._row_inertia).real))
+        for name, rate in (
+            ("kp", kp_rate),
+            ("k1", p.k1 * self._slope0),
+            ("null space", 2 * p.null_damping * p.null_frequency),
+        ):
+            if rate * dt > 0.5:
+                messages.append(
+                    f"{name}: its rate {rate:.3g} 1/s is too fast for a control period of {dt:.3g} s "
+                    f"(rate*dt = {rate * dt:.2f} > 0.5)"
+                )
+        return messages
+
+    def _active_spec(self) -> FunnelSpec:
+        """The funnel spec in force: the task's, with ρ∞ widened after each recovery."""
+        if self._rho_inf_scale == 1.0:
+            return self.funnel_spec
+        rho_inf = tuple(float(r) * self._rho_inf_scale for r in np.atleast_1d(self.funnel_spec.rho_inf))
+        return dataclasses.replace(self.funnel_spec, rho_inf=rho_inf if len(rho_inf) > 1 else rho_inf[0])
+
+    def _report(self, messages: list[str]) -> None:
+        self._checked_period = True
+        self.warnings = messages
+        for message in messages:
+            warnings.warn(f"PPCController: {message}", NsppcWarning, stacklevel=3)
 
     def reset(self, t: float, q: FloatArray, v: FloatArray) -> None:
         """Start at time ``t`` [s] from the measured state: plans the reference from the current pose."""
@@ -225,17 +324,24 @@ class PPCController:
         else:
             M_posture = self.robot.terms(self.posture, np.zeros(self.robot.nv)).M
             self.Kv = p.null_frequency**2 * M_posture
+        # 1 / (J M⁻¹ Jᵀ)_ii is the inertia felt along task row i when the other rows are free (<= Mx_ii); damped
+        # like the inverses near a singularity, so that a singular start gives finite weights.
+        sigma_min = float(np.linalg.svd(terms.J, compute_uv=False)[-1])
+        damping = p.singularity.mu2(sigma_min) * float(np.linalg.norm(terms.Minv, 2))
+        self._row_inertia = 1.0 / (np.diag(terms.J @ terms.Minv @ terms.J.T) + damping)
+        self._rho_inf = np.broadcast_to(np.asarray(self.funnel_spec.rho_inf, dtype=float), (self.robot.task_dim,))
+        self._slope0 = (1.0 + self.funnel_spec.delta) / self.funnel_spec.delta
         if self._barrier_fixed is not None:
             self.P = self._barrier_fixed
         else:
-            # 1 / (J M⁻¹ Jᵀ)_ii is the inertia felt along task row i when the other rows are free (<= Mx_ii);
-            # damped like the inverses near a singularity, so that a singular start gives finite weights.
-            sigma_min = float(np.linalg.svd(terms.J, compute_uv=False)[-1])
-            damping = p.singularity.mu2(sigma_min) * float(np.linalg.norm(terms.Minv, 2))
-            row_inertia = 1.0 / (np.diag(terms.J @ terms.Minv @ terms.J.T) + damping)
-            rho_inf = np.broadcast_to(np.asarray(self.funnel_spec.rho_inf, dtype=float), (self.robot.task_dim,))
-            slope0 = (1.0 + self.funnel_spec.delta) / self.funnel_spec.delta
-            self.P = row_inertia * (p.barrier_frequency * rho_inf / slope0) ** 2
+            frequency = p.barrier_frequency
+            if p.control_period is not None:  # the sampled loop cannot hold a stiffer barrier (docs/derivation.md)
+                frequency = min(frequency, p.max_barrier_step / p.control_period)
+            self.P = self._row_inertia * (frequency * self._rho_inf / self._slope0) ** 2
+        self.warnings = []
+        self._checked_period = False
+        if p.control_period is not None:
+            self._report(self.sample_time_warnings(p.control_period))
         self.basis.reset()
         if p.observer == "adaptive":
             Gamma_inv: FloatArray = (
@@ -255,6 +361,9 @@ class PPCController:
         self._segment = -1
         self._t_previous = None
         self._tau_previous = np.zeros(self.robot.nv)
+        self._saturated_previous = False
+        self.widenings = 0
+        self._rho_inf_scale = 1.0
 
     def compute(self, t: float, q: FloatArray, v: FloatArray) -> Command:
         """The torque for the measured state ``(q, v)`` at time ``t`` [s].
@@ -271,16 +380,27 @@ class PPCController:
         err = task_error(terms, ref)
         restarts = self.plan.restarts
         while self._next_restart < len(restarts) and t >= restarts[self._next_restart] - 1e-9:
-            self.funnel = self.funnel_spec.start(t, err.e)  # eq. (19) restarts at each new set point
+            self.funnel = self._active_spec().start(t, err.e)  # eq. (19) restarts at each new set point
             self._segment = self._next_restart
             self._next_restart += 1
         if self.funnel is None:
             raise ControllerError(f"compute at t={t:.6g} s is before the reference starts at {restarts[0]:.6g} s")
         funnel = self.funnel
 
+        if not self._checked_period and self._t_previous is not None and t > self._t_previous:
+            self._report(self.sample_time_warnings(t - self._t_previous))
         e, edot = err.e, err.edot
         rho, rho_dot, rho_ddot = funnel.rho(t)
         xi, slope, margin, inside = funnel.transform(e, rho)
+        if not inside and p.funnel_recovery == "widen":
+            # Degrade gracefully: restart the funnel around the error instead of pushing on a clamped barrier,
+            # and widen ρ∞ for the rest of the run: the barrier's stiffness goes as 1/ρ², so a loop that overshot
+            # it gets one it can hold (a sampled loop too slow for its barrier widens until it holds).
+            self.widenings += 1
+            self._rho_inf_scale *= p.widen_factor
+            funnel = self.funnel = dataclasses.replace(self._active_spec(), rho0=None).start(t, e)
+            rho, rho_dot, rho_ddot = funnel.rho(t)
+            xi, slope, _, _ = funnel.transform(e, rho)
         k1 = p.k1
         ratio = rho_dot / rho
         # eq. (28) with −k1 (the printed +k1 drives the error out of the funnel)
@@ -294,7 +414,9 @@ class PPCController:
         Kp = self._kp if self._kp is not None else p.kp_rate * dec.Mx
 
         if self._t_previous is not None:
-            self.observer.update(t - self._t_previous, terms, dec.Jsharp, z, self._tau_previous)
+            self.observer.update(
+                t - self._t_previous, terms, dec.Jsharp, z, self._tau_previous, self._saturated_previous
+            )
         tau_hat = self.observer.estimate
         task_force_hat = dec.Jsharp.T @ tau_hat  # J#ᵀ τ̂ = Mx J M⁻¹ τ̂
 
@@ -311,8 +433,14 @@ class PPCController:
         # τ = M q̈_c + C q̇ + g with q̈_c of eq. (17); M J# = Jᵀ Mx.
         tau = err.J.T @ force + terms.M @ (dec.Z @ (lam_dot_c - dec.Zsharp_dot_v)) + terms.C @ v + terms.g
 
+        saturated = False
+        if self._limits is not None:
+            clipped = np.clip(tau, -self._limits, self._limits)
+            saturated = bool(np.any(clipped != tau))
+            tau = clipped
         self._t_previous = t
         self._tau_previous = tau
+        self._saturated_previous = saturated
         lower, upper = funnel.bounds(rho)
         V = 0.5 * float(xi @ (self.P * xi)) + 0.5 * float(z @ dec.Mx @ z)
         V_null = 0.5 * float(dec.lam @ dec.Mlam @ dec.lam) + 0.5 * float(q_tilde @ self.Kv @ q_tilde)
@@ -333,6 +461,8 @@ class PPCController:
             "sigma_min": dec.sigma_min,
             "singular": 1.0 if dec.damping > 0 else 0.0,
             "segment": float(self._segment),
+            "widenings": float(self.widenings),
+            "saturated": 1.0 if saturated else 0.0,
         }
         return Command(tau=tau, diagnostics=diagnostics)
 
