@@ -107,9 +107,11 @@ def test_torque_limits_clip_the_command_and_freeze_the_adaptive_observer(planar:
     saturated = d["saturated"] == 1.0
     assert 10 < saturated.sum() < len(log) - 100  # the step saturates, the hold does not
     tau_hat = d["tau_hat"]
-    frozen = np.flatnonzero(saturated[:-1]) + 1  # steps right after a saturated one
+    frozen = np.flatnonzero(saturated[1:]) + 1  # a step whose torque is clipped learns nothing
     np.testing.assert_array_equal(tau_hat[frozen], tau_hat[frozen - 1])
-    learning = np.flatnonzero(~saturated[:-1]) + 1
+    assert saturated[0]  # the set point's step change saturates at once, and the estimate did not jump there
+    np.testing.assert_array_equal(tau_hat[0], np.zeros(3))
+    learning = np.flatnonzero(~saturated[1:]) + 1
     assert np.any(np.abs(tau_hat[learning] - tau_hat[learning - 1]).sum(axis=1) > 0)
 
 

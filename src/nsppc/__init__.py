@@ -4,6 +4,8 @@ The end effector tracks a target inside a prescribed error funnel while the arm'
 null space of the task. Robots load from any URDF (or an example-robot-data name) into Pinocchio.
 """
 
+from typing import TYPE_CHECKING, Any
+
 from .errors import (
     ConfigError,
     ControllerError,
@@ -19,8 +21,20 @@ from .nullspace import Decomposition, NullSpaceBasis, SingularityDamping
 from .ppc import PPCController, PPCParams
 from .protocol import Command, Controller, ControllerType, controller_type, controller_types, register_controller
 from .reference import RefSample, Setpoints, Trajectory
-from .replay import ReplayError, export_html
 from .robot import Robot, Terms
+
+if TYPE_CHECKING:
+    from .replay import ReplayError, export_html
+
+
+def __getattr__(name: str) -> Any:
+    """Import the replay (meshcat, about 0.25 s) only when it is used."""
+    if name in ("export_html", "ReplayError"):
+        from . import replay
+
+        return getattr(replay, name)
+    raise AttributeError(f"module 'nsppc' has no attribute {name!r}")
+
 
 __all__ = [
     "Command",

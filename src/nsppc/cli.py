@@ -1,4 +1,4 @@
-"""The ``nsppc`` command line: ``nsppc run CONFIG`` and ``nsppc bench``.
+"""The ``nsppc`` command line: ``nsppc run CONFIG``, ``nsppc bench`` and ``nsppc bench --robustness``.
 
 Errors of the library (bad config, bad URDF, ...) print one line on stderr and exit with status 1; a run that
 diverges writes its partial log and metrics, says so in one line, and exits with status 3.
@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 from .errors import NsppcError
 
@@ -69,9 +71,40 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    if args.speed:
+        if args.robustness or args.step or args.jobs != 1 or args.quick or args.resume:
+            raise NsppcError("--speed takes only --out")
+        from .speed import run_speed_benchmark
+
+        return run_speed_benchmark(Path(args.out) if args.out else Path("out/speed"))
+    if args.robustness:
+        from .robustness import EXTRA_SCENARIOS, SCENARIOS, run_robustness
+
+        scenarios = (*SCENARIOS, *EXTRA_SCENARIOS) if args.step else SCENARIOS
+        out = Path(args.out) if args.out else Path("out/robustness")
+        return run_robustness(out, quick=args.quick, resume=args.resume, scenarios=scenarios, jobs=args.jobs)
+    if args.step or args.jobs != 1:
+        raise NsppcError("--step and --jobs belong to --robustness")
     from .bench import run_benchmark
 
-    return run_benchmark(Path(args.out), quick=args.quick, resume=args.resume)
+    return run_benchmark(Path(args.out) if args.out else Path("out/bench"), quick=args.quick, resume=args.resume)
+
+
+def _jobs(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
+    return value
+
+
+def _show_warning(
+    message: Warning | str, category: type[Warning], filename: str, lineno: int, file: Any = None, line: Any = None
+) -> None:
+    """Warnings as one line each on stderr, without the source location."""
+    print(f"nsppc: warning: {message}", file=sys.stderr)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -89,11 +122,27 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
     run.set_defaults(handler=_run)
     bench = commands.add_parser(
-        "bench", help="compare PPC with the baselines on the shipped scenarios", description="Run the benchmark."
+        "bench",
+        help="compare PPC with the baselines on the shipped scenarios",
+        description="Run the benchmark (benchmarks/README.md), or with --robustness the robustness benchmark "
+        "(benchmarks/ROBUSTNESS.md): every controller under model error, noise, saturation, slower control, "
+        "stronger disturbances and delay.",
     )
-    bench.add_argument("--out", default="out/bench", help="output folder (default: out/bench)")
+    bench.add_argument(
+        "--out", help="output folder (default: out/bench; out/robustness with --robustness; out/speed with --speed)"
+    )
     bench.add_argument("--quick", action="store_true", help="shorter scenarios (two set points each)")
     bench.add_argument("--resume", action="store_true", help="skip the experiments already finished in --out")
+    bench.add_argument("--robustness", action="store_true", help="run the robustness benchmark instead")
+    bench.add_argument(
+        "--speed", action="store_true", help="time the control step against Pinocchio's floor (out/speed)"
+    )
+    bench.add_argument(
+        "--step", action="store_true", help="robustness: also run the paper's step scenario (paper_planar_step)"
+    )
+    bench.add_argument(
+        "--jobs", type=_jobs, default=1, help="robustness: runs simulated at once, in separate processes (default 1)"
+    )
     bench.set_defaults(handler=_bench)
     return parser
 
@@ -102,6 +151,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``nsppc`` command."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    warnings.showwarning = _show_warning
     handler: Callable[[argparse.Namespace], int] = args.handler
     try:
         return handler(args)

@@ -124,7 +124,13 @@ class SimulationConfig:
         duration: Simulated time [s]; ``None`` ("auto") runs until the last hold ends.
         torque_limits: ``None``, ``"urdf"`` or one limit per joint [N m].
         plant_mass_scale: Factor on the plant's link masses and inertias (the controller keeps the nominal model).
+        plant_mass_perturbation: Half-width ``p`` ∈ [0, 1) of the random per-link factors: each joint body's
+            mass and inertia is further scaled by a factor drawn uniformly in ``[1 − p, 1 + p]`` (from ``seed``).
         max_speed: Joint speed beyond which the run is declared diverged [rad/s].
+        measurement_noise: Standard deviations ``(σ_q, σ_v)`` of the Gaussian noise on the measured
+            configuration [rad] and velocity [rad/s] that the controller is given.
+        measurement_delay: Delay of the measurement given to the controller [control steps].
+        seed: Seed of the measurement noise and of the per-link mass factors (>= 0).
     """
 
     dt: float = 1e-3
@@ -134,6 +140,34 @@ class SimulationConfig:
     torque_limits: str | tuple[float, ...] | None = None
     plant_mass_scale: float = 1.0
     max_speed: float = 1e3
+    plant_mass_perturbation: float = 0.0
+    measurement_noise: tuple[float, float] = (0.0, 0.0)
+    measurement_delay: int = 0
+    seed: int = 0
+
+    def plant_mass_scales(self, bodies: int) -> tuple[float, ...] | None:
+        """The random per-link factors of the plant's masses and inertias, or ``None`` without a perturbation.
+
+        The factors are drawn uniformly in ``[1 − p, 1 + p]`` (``p`` = :attr:`plant_mass_perturbation`) from a
+        generator seeded by :attr:`seed` on a stream of its own (``SeedSequence(seed, spawn_key=(1,))``), so
+        they do not depend on the measurement noise and are the same for every run with the same seed. They
+        apply on top of :attr:`plant_mass_scale`.
+
+        Args:
+            bodies: Number of joint bodies (``model.njoints − 1``).
+
+        Returns:
+            One factor per joint body [-], or ``None`` when ``plant_mass_perturbation`` is 0.
+        """
+        p = self.plant_mass_perturbation
+        if p == 0.0:
+            return None
+        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(_MASS_STREAM,)))
+        return tuple(float(f) for f in rng.uniform(1.0 - p, 1.0 + p, size=bodies))
+
+
+#: Spawn key of the random stream that draws the per-link mass factors (the noise uses the seed itself).
+_MASS_STREAM = 1
 
 
 @dataclass(frozen=True)
@@ -513,6 +547,16 @@ def _parse_simulation(data: object) -> SimulationConfig:
         if any(not (v > 0) for v in values):
             raise ConfigError(f"simulation.torque_limits: limits must be > 0 [N m], got {list(values)}")
         limits = values
+    perturbation = float(s.take("plant_mass_perturbation", float, 0.0))
+    if not 0.0 <= perturbation < 1.0:
+        raise ConfigError(f"simulation.plant_mass_perturbation: must be in [0, 1) [-], got {perturbation}")
+    noise = s.take("measurement_noise", tuple[float, ...], (0.0, 0.0))
+    if len(noise) != 2:
+        raise ConfigError(
+            f"simulation.measurement_noise: expected 2 numbers [std of q in rad, std of v in rad/s], got {len(noise)}"
+        )
+    if not all(math.isfinite(x) and x >= 0 for x in noise):
+        raise ConfigError(f"simulation.measurement_noise: must be finite and >= 0 [rad, rad/s], got {list(noise)}")
     config = SimulationConfig(
         dt=dt,
         physics_dt=physics_dt,
@@ -521,9 +565,35 @@ def _parse_simulation(data: object) -> SimulationConfig:
         torque_limits=limits,
         plant_mass_scale=_positive(s, "plant_mass_scale", 1.0, "[-]"),
         max_speed=_positive(s, "max_speed", 1e3, "[rad/s]"),
+        plant_mass_perturbation=perturbation,
+        measurement_noise=(float(noise[0]), float(noise[1])),
+        measurement_delay=_count(s, "measurement_delay", "[control steps]"),
+        seed=_count(s, "seed", "[-]"),
     )
-    s.finish(["dt", "physics_dt", "integrator", "duration", "torque_limits", "plant_mass_scale", "max_speed"])
+    s.finish(_SIMULATION_KEYS)
     return config
+
+
+_SIMULATION_KEYS = [
+    "dt",
+    "physics_dt",
+    "integrator",
+    "duration",
+    "torque_limits",
+    "plant_mass_scale",
+    "plant_mass_perturbation",
+    "max_speed",
+    "measurement_noise",
+    "measurement_delay",
+    "seed",
+]
+
+
+def _count(section: _Section, key: str, unit: str) -> int:
+    value = int(section.take(key, int, 0))
+    if value < 0:
+        raise ConfigError(f"{section.key_path(key)}: must be an integer >= 0 {unit}, got {value}")
+    return value
 
 
 _TOP_KEYS = ["name", "robot", "controller", "funnel", "reference", "disturbances", "simulation", "output"]

@@ -21,7 +21,7 @@ import numpy as np
 from .atomic import atomic_write_bytes
 from .config import ExperimentConfig
 from .disturbances import Disturbance, JointTorque, PointForce, Window, Windows
-from .errors import ConfigError, NsppcError, RobotModelError
+from .errors import ConfigError, FunnelError, NsppcError, RobotModelError
 from .funnel import FunnelSpec
 from .metrics import RunMetrics, compute_metrics
 from .protocol import Controller, controller_type
@@ -130,6 +130,33 @@ def _check_reachable(config: ExperimentConfig, robot: Robot, plan: Plan, q0: Flo
             ) from None
 
 
+def _check_rho0(config: ExperimentConfig, robot: Robot, plan: Plan, q0: FloatArray) -> None:
+    """A fixed ρ0 must exceed the error at each restart, or the controller could not start its funnel there.
+
+    The first restart uses the actual start error; later ones the jump of the desired position, assuming the
+    previous set point was reached (with ``profile: minjerk`` it is zero).
+    """
+    if config.funnel.rho0 is None:
+        return
+    from .task import task_error
+
+    funnel = config.funnel.for_task(robot.task_dim, config.orientation_rho_inf)
+    for i, restart in enumerate(plan.restarts):
+        if i == 0:
+            e0 = task_error(robot.terms(q0, np.zeros(robot.nv)), plan.sample(restart)).e
+        else:
+            e0 = np.zeros(robot.task_dim)
+            jump = plan.sample(restart - 1e-6).position - plan.sample(restart).position
+            e0[: len(jump)] = jump
+        try:
+            funnel.start(restart, e0)
+        except FunnelError:
+            raise ConfigError(
+                f"funnel.rho0: {config.funnel.rho0} is too small for the error at the start of set point {i}, "
+                f"|e| = {np.abs(e0).round(6).tolist()} (leave rho0 unset to choose it from the error there)"
+            ) from None
+
+
 def _disturbances(config: ExperimentConfig, plan: Plan, nv: int) -> list[Disturbance]:
     out: list[Disturbance] = []
     for i, d in enumerate(config.disturbances):
@@ -176,27 +203,45 @@ def build_scenario(config: ExperimentConfig) -> Scenario:
     plan = reference.plan(0.0, task_position0, rotation0 if robot.task == "pose" else None)
     del position0
     _check_reachable(config, robot, plan, q0)
+    _check_rho0(config, robot, plan, q0)
 
     kind = controller_type(config.controller.type)
     params = config.controller.params
     names = {f.name for f in dataclasses.fields(params)}
     if "funnel" in names:  # the funnel is the scenario's: PPC uses it, the metrics judge every controller by it
         params = dataclasses.replace(params, funnel=config.funnel, orientation_rho_inf=config.orientation_rho_inf)
+    # What the controller can know of its hardware: the control period (PPC's sample-time check and barrier cap)
+    # and the actuators' limits (PPC's anti-windup), unless the controller's section sets them itself.
+    if "control_period" in names and params.control_period is None:
+        params = dataclasses.replace(params, control_period=config.simulation.dt)
+    actuator_limits = config.simulation.torque_limits
+    if isinstance(actuator_limits, tuple) and len(actuator_limits) != robot.nv:
+        raise ConfigError(f"simulation.torque_limits: expected {robot.nv} values, got {len(actuator_limits)}")
+    if "torque_limits" in names and params.torque_limits is None and actuator_limits is not None:
+        values = robot.effort_limits if actuator_limits == "urdf" else np.asarray(actuator_limits, dtype=float)
+        params = dataclasses.replace(params, torque_limits=tuple(float(x) for x in values))
     try:
         controller = kind.factory(robot, reference, params)
     except NsppcError as error:
         raise ConfigError(f"controller: {error}") from None
 
     sc = config.simulation
-    plant = robot.copy(sc.plant_mass_scale)
+    plant = robot.copy(sc.plant_mass_scale, sc.plant_mass_scales(robot.model.njoints - 1))
     disturbances = _disturbances(config, plan, robot.nv)
-    limits: Any = sc.torque_limits
-    if isinstance(limits, tuple):
-        if len(limits) != robot.nv:
-            raise ConfigError(f"simulation.torque_limits: expected {robot.nv} values, got {len(limits)}")
-        limits = np.array(limits)
+    limits: Any = np.array(sc.torque_limits) if isinstance(sc.torque_limits, tuple) else sc.torque_limits
     try:
-        simulator = Simulator(plant, sc.dt, sc.physics_dt, sc.integrator, disturbances, limits, sc.max_speed)  # type: ignore[arg-type]
+        simulator = Simulator(
+            plant,
+            sc.dt,
+            sc.physics_dt,
+            sc.integrator,  # type: ignore[arg-type]
+            disturbances,
+            limits,
+            sc.max_speed,
+            measurement_noise=sc.measurement_noise,
+            measurement_delay=sc.measurement_delay,
+            seed=sc.seed,
+        )
     except NsppcError as error:
         raise ConfigError(f"simulation/disturbances: {error}") from None
     duration = sc.duration if sc.duration is not None else float(plan.end or 0.0)
@@ -290,7 +335,12 @@ def run_experiment(
         )
         timings["replay"] = time.perf_counter() - start
     metrics_path = out_dir / "metrics.json"
-    record = {"experiment": config.name, **result.metrics.to_json_dict(), "timings_s": timings}
+    record = {
+        "experiment": config.name,
+        **result.metrics.to_json_dict(),
+        "warnings": list(getattr(scenario.controller, "warnings", [])),  # e.g. PPC's sample-time check
+        "timings_s": timings,
+    }
     atomic_write_bytes(metrics_path, (json.dumps(record, indent=2, allow_nan=False) + "\n").encode())
     files.append(metrics_path)
     return dataclasses.replace(result, files=tuple(files), timings=timings)

@@ -28,19 +28,19 @@ class DisturbanceObserver(Protocol):
     def reset(self, terms: Terms) -> None:
         """Start from the measured state's terms with a zero estimate."""
 
-    def update(
-        self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray, saturated: bool
-    ) -> None:
+    def update(self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray) -> None:
         """Advance the estimate by ``dt`` [s].
 
         Args:
-            dt: Time since the previous update [s].
+            dt: Time since the previous update [s] (0 at the first step).
             terms: Terms of the current measured state.
             Jsharp: ``J#`` of the current state ``(n, m)``.
             z: Current residual task velocity ``(m,)``.
             tau: Torque applied since the previous update ``(n,)`` [N m].
-            saturated: Whether that torque was clipped to the actuator limits.
         """
+
+    def undo(self) -> None:
+        """Take the last update back when the torque computed with it had to be clipped (anti-windup)."""
 
 
 class NoObserver:
@@ -57,10 +57,11 @@ class NoObserver:
     def reset(self, terms: Terms) -> None:
         """Nothing to reset."""
 
-    def update(
-        self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray, saturated: bool
-    ) -> None:
+    def update(self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray) -> None:
         """Nothing to update."""
+
+    def undo(self) -> None:
+        """Nothing to undo."""
 
 
 class AdaptiveObserver:
@@ -69,6 +70,10 @@ class AdaptiveObserver:
     With ``τ̃ = τ̂ − τ_d`` it cancels the cross term ``zᵀ J#ᵀ τ̃`` of the task Lyapunov function
     ``½ zᵀ Mx z + ½ τ̃ᵀ Γ τ̃`` for a constant ``τ_d``. It only learns the part of ``τ_d`` that reaches the task.
 
+    Anti-windup (conditional integration): when the torque computed with the new estimate is clipped, the
+    controller calls :meth:`undo`, so that no step whose torque saturates is learned from. Under saturation ``z``
+    grows because the actuators cannot follow, not because of a disturbance.
+
     Args:
         Gamma_inv: ``Γ⁻¹`` ``(n, n)``, symmetric positive definite [N m / rad].
     """
@@ -76,6 +81,7 @@ class AdaptiveObserver:
     def __init__(self, Gamma_inv: FloatArray) -> None:
         self.Gamma_inv = Gamma_inv
         self._tau_hat = np.zeros(Gamma_inv.shape[0])
+        self._before = self._tau_hat
 
     @property
     def estimate(self) -> FloatArray:
@@ -85,18 +91,16 @@ class AdaptiveObserver:
     def reset(self, terms: Terms) -> None:
         """Zero the estimate."""
         self._tau_hat = np.zeros_like(self._tau_hat)
+        self._before = self._tau_hat
 
-    def update(
-        self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray, saturated: bool
-    ) -> None:
-        """One Euler step of eq. (31); none while the torque is saturated (conditional-integration anti-windup).
-
-        Under saturation ``z`` grows because the actuators cannot follow, not because of a disturbance; learning
-        from it would wind the estimate up.
-        """
-        if saturated:
-            return
+    def update(self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray) -> None:
+        """One Euler step of eq. (31) with the current ``J# z``."""
+        self._before = self._tau_hat
         self._tau_hat = self._tau_hat - dt * (self.Gamma_inv @ (Jsharp @ z))
+
+    def undo(self) -> None:
+        """Take the last update back (its step's torque was clipped)."""
+        self._tau_hat = self._before
 
 
 class MomentumObserver:
@@ -130,9 +134,10 @@ class MomentumObserver:
         self._integral = np.zeros_like(self._integral)
         self._drift = terms.C.T @ terms.v - terms.g
 
-    def update(
-        self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray, saturated: bool
-    ) -> None:
+    def undo(self) -> None:
+        """Nothing to undo: the residual integrates the torque actually applied, clipped or not."""
+
+    def update(self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray) -> None:
         """Integrate the momentum balance over the last period (explicit Euler) and update the residual.
 
         ``tau`` is the applied (clipped) torque, so saturation needs no special care here.

@@ -247,7 +247,6 @@ class PPCController:
         self._segment = -1
         self._t_previous: float | None = None
         self._tau_previous = np.zeros(n)
-        self._saturated_previous = False
         self._limits = None if p.torque_limits is None else np.asarray(p.torque_limits, dtype=float)
         if self._limits is not None and self._limits.shape != (n,):
             raise ControllerError(f"torque_limits must have {n} entries (one per joint), got {self._limits.size}")
@@ -361,7 +360,6 @@ class PPCController:
         self._segment = -1
         self._t_previous = None
         self._tau_previous = np.zeros(self.robot.nv)
-        self._saturated_previous = False
         self.widenings = 0
         self._rho_inf_scale = 1.0
 
@@ -413,10 +411,8 @@ class PPCController:
         dec: Decomposition = self.basis.decompose(terms.M, terms.Minv, Mdot, err.J, err.Jdot, terms.v)
         Kp = self._kp if self._kp is not None else p.kp_rate * dec.Mx
 
-        if self._t_previous is not None:
-            self.observer.update(
-                t - self._t_previous, terms, dec.Jsharp, z, self._tau_previous, self._saturated_previous
-            )
+        dt = 0.0 if self._t_previous is None else t - self._t_previous
+        self.observer.update(dt, terms, dec.Jsharp, z, self._tau_previous)
         tau_hat = self.observer.estimate
         task_force_hat = dec.Jsharp.T @ tau_hat  # J#ᵀ τ̂ = Mx J M⁻¹ τ̂
 
@@ -437,10 +433,17 @@ class PPCController:
         if self._limits is not None:
             clipped = np.clip(tau, -self._limits, self._limits)
             saturated = bool(np.any(clipped != tau))
+            if saturated:
+                # Conditional-integration anti-windup: do not learn from a step whose torque is clipped.
+                self.observer.undo()
+                tau_hat = self.observer.estimate
+                new_task_force_hat = dec.Jsharp.T @ tau_hat
+                tau = tau + err.J.T @ (new_task_force_hat - task_force_hat)
+                task_force_hat = new_task_force_hat
+                clipped = np.clip(tau, -self._limits, self._limits)
             tau = clipped
         self._t_previous = t
         self._tau_previous = tau
-        self._saturated_previous = saturated
         lower, upper = funnel.bounds(rho)
         V = 0.5 * float(xi @ (self.P * xi)) + 0.5 * float(z @ dec.Mx @ z)
         V_null = 0.5 * float(dec.lam @ dec.Mlam @ dec.lam) + 0.5 * float(q_tilde @ self.Kv @ q_tilde)

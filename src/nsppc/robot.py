@@ -237,24 +237,46 @@ class Robot:
             model.gravity.linear = _as_vector(gravity, 3, "gravity")
         return cls(name, model, visual, ee_frame, task, source)
 
-    def copy(self, mass_scale: float = 1.0) -> Robot:
-        """A new robot with its own model and data, optionally with every link's mass and inertia scaled.
+    def copy(self, mass_scale: float = 1.0, mass_scales: Sequence[float] | None = None) -> Robot:
+        """A new robot with its own model and data, optionally with the links' masses and inertias scaled.
 
         Args:
             mass_scale: Factor applied to every body's mass and rotational inertia (> 0).
+            mass_scales: Optional factors, one per joint body (``model.inertias[1:]``, in joint order; each
+                > 0), applied on top of ``mass_scale``: body ``i`` gets ``mass_scale · mass_scales[i − 1]``.
+                The centres of mass stay where they are.
 
         Returns:
             An independent copy; changing it never affects this robot.
+
+        Raises:
+            RobotModelError: A factor is not positive and finite, or ``mass_scales`` does not have one entry per
+                joint body.
         """
         if not (np.isfinite(mass_scale) and mass_scale > 0):
             raise RobotModelError(f"mass_scale must be a positive number, got {mass_scale}")
         model = pin.Model(self.model)
-        if mass_scale != 1.0:
-            for i in range(1, model.njoints):
-                inertia = model.inertias[i]
-                model.inertias[i] = pin.Inertia(
-                    inertia.mass * mass_scale, inertia.lever.copy(), inertia.inertia * mass_scale
+        bodies = model.njoints - 1
+        if mass_scales is None:
+            factors = np.full(bodies, float(mass_scale))
+        else:
+            try:
+                per_body = np.array(mass_scales, dtype=float)
+            except (TypeError, ValueError):
+                raise RobotModelError(f"mass_scales must be {bodies} positive numbers, got {mass_scales!r}") from None
+            if per_body.shape != (bodies,):
+                raise RobotModelError(
+                    f"mass_scales must have {bodies} entries (one per joint body of {self.name}), "
+                    f"got shape {per_body.shape}"
                 )
+            if not np.all(np.isfinite(per_body) & (per_body > 0)):
+                raise RobotModelError(f"mass_scales must be positive and finite, got {per_body.tolist()}")
+            factors = mass_scale * per_body
+        for i in range(1, model.njoints):
+            factor = float(factors[i - 1])
+            if factor != 1.0:
+                inertia = model.inertias[i]
+                model.inertias[i] = pin.Inertia(inertia.mass * factor, inertia.lever.copy(), inertia.inertia * factor)
         visual = self.visual_model.copy() if self.visual_model is not None else None
         return Robot(self.name, model, visual, self.ee_frame, self.task, self.source)
 

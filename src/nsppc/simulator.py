@@ -5,6 +5,10 @@ at a fixed control period ``dt``: at each step it measures ``(q, v)``, asks the 
 saturates it to the torque limits, holds it constant (zero-order hold) and integrates the physics over the
 period in ``dt / physics_dt`` sub-steps with semi-implicit Euler or RK4 on the configuration manifold.
 
+The controller can be given an imperfect measurement: the state of ``measurement_delay`` control steps earlier,
+with seeded Gaussian noise of standard deviations ``measurement_noise = (σ_q, σ_v)`` added. The log always
+holds the true state.
+
 >>> bump = JointTorque([5.0, 0.0, 0.0], Window(1.0, 2.0))                     # doctest: +SKIP
 >>> sim = Simulator(robot, dt=1e-3, disturbances=[bump])                     # doctest: +SKIP
 >>> log = sim.run(controller, q0, v0, duration=5.0)                          # doctest: +SKIP
@@ -13,6 +17,7 @@ period in ``dt / physics_dt`` sub-steps with semi-implicit Euler or RK4 on the c
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Literal, get_args
 
@@ -66,6 +71,10 @@ class Simulator:
         torque_limits: Per-joint torque limits ``(nv,)`` [N m] (``inf``: none), or ``None`` for no limits.
         max_speed: A run stops with :class:`SimulationDiverged` when any ``|v_i|`` exceeds this
             [rad/s or m/s].
+        measurement_noise: Standard deviations ``(σ_q, σ_v)`` of the Gaussian noise on the measured
+            configuration [rad] and velocity [rad/s] given to the controller.
+        measurement_delay: Delay of the measurement [control steps].
+        seed: Seed of the noise generator (each run starts a new ``numpy.random.Generator`` from it).
     """
 
     def __init__(
@@ -77,6 +86,9 @@ class Simulator:
         disturbances: Sequence[Disturbance] = (),
         torque_limits: Literal["urdf"] | FloatArray | Sequence[float] | None = None,
         max_speed: float = 1e3,
+        measurement_noise: tuple[float, float] | Sequence[float] = (0.0, 0.0),
+        measurement_delay: int = 0,
+        seed: int = 0,
     ) -> None:
         """Set up a simulation.
 
@@ -91,11 +103,19 @@ class Simulator:
             torque_limits: ``None`` (no limits), ``"urdf"`` (the plant's effort limits) or one limit per joint
                 [N m] (``inf`` for none). Commanded torques are clipped to ``±limit``.
             max_speed: Largest joint speed before the run is declared diverged [rad/s or m/s].
+            measurement_noise: ``(σ_q, σ_v)``: standard deviations of the zero-mean Gaussian noise added, at
+                every control step, to the configuration [rad] (through ``pin.integrate``, so on the manifold)
+                and to the velocity [rad/s] that the controller is given (and reset with). ``(0, 0)``: none.
+            measurement_delay: The controller at step ``k`` is given the state of step ``k − delay`` (the
+                first ``delay`` steps get the initial state) [control steps, >= 0].
+            seed: Seed of the measurement noise (>= 0); a run draws from ``numpy.random.default_rng(seed)``,
+                so two runs with the same seed see the same noise.
 
         Raises:
             SimulationError: A step size is not positive and finite, ``physics_dt`` does not divide ``dt``,
-                the integrator is unknown, a torque limit is not positive (or has the wrong length), or a
-                disturbance does not fit the plant.
+                the integrator is unknown, a torque limit is not positive (or has the wrong length), a
+                disturbance does not fit the plant, a noise level is negative or not finite, or the delay or
+                the seed is not an integer >= 0.
         """
         self.plant = plant.copy()
         self.model = self.plant.model
@@ -123,8 +143,33 @@ class Simulator:
         if not max_speed > 0:  # inf is allowed: no speed check, only finiteness
             raise SimulationError(f"max_speed must be positive [rad/s], got {max_speed}")
         self.max_speed = max_speed
+        self.measurement_noise = self._check_noise(measurement_noise)
+        self.measurement_delay = self._check_count(measurement_delay, "measurement_delay", "[control steps]")
+        self.seed = self._check_count(seed, "seed", "")
         self._nv = int(self.model.nv)
         self._nq = int(self.model.nq)
+
+    @staticmethod
+    def _check_noise(noise: tuple[float, float] | Sequence[float]) -> tuple[float, float]:
+        try:
+            values = tuple(float(x) for x in noise)
+        except (TypeError, ValueError):
+            raise SimulationError(
+                f"measurement_noise must be two numbers (std of q [rad], std of v [rad/s]), got {noise!r}"
+            ) from None
+        if len(values) != 2:
+            raise SimulationError(
+                f"measurement_noise must be two numbers (std of q [rad], std of v [rad/s]), got {len(values)}"
+            )
+        if not all(math.isfinite(x) and x >= 0 for x in values):
+            raise SimulationError(f"measurement_noise must be finite and >= 0 [rad, rad/s], got {list(values)}")
+        return values[0], values[1]
+
+    @staticmethod
+    def _check_count(value: object, name: str, unit: str) -> int:
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+            raise SimulationError(f"{name} must be an integer >= 0{' ' + unit if unit else ''}, got {value!r}")
+        return int(value)
 
     def _check_limits(
         self, torque_limits: Literal["urdf"] | FloatArray | Sequence[float] | None
@@ -283,9 +328,10 @@ class Simulator:
     ) -> SimLog:
         """Simulate the plant under a controller.
 
-        The controller is reset with ``(t0, q0, v0)``; then at each of ``round(duration / dt)`` control steps
-        it computes a torque from the current state, which is saturated, logged with that state, and held
-        while the physics advances by ``dt``.
+        The controller is reset with the measurement of ``(q0, v0)``; then at each of ``round(duration / dt)``
+        control steps it computes a torque from the measurement of the current state (the true state, or with
+        :attr:`measurement_delay` and :attr:`measurement_noise` a delayed and noisy one), which is saturated,
+        logged with the true state, and held while the physics advances by ``dt``.
 
         Args:
             controller: The controller (see :class:`~nsppc.protocol.Controller`).
@@ -354,6 +400,10 @@ class Simulator:
             "max_speed": self.max_speed,
             "torque_limits": self._limits_name,
             "disturbances": len(self.disturbances),
+            "measurement_noise_q": self.measurement_noise[0],
+            "measurement_noise_v": self.measurement_noise[1],
+            "measurement_delay": self.measurement_delay,
+            "seed": self.seed,
         }
 
         def make_log(rows: int, diverged: str | None) -> SimLog:
@@ -374,14 +424,18 @@ class Simulator:
                 diverged=diverged,
             )
 
-        controller.reset(float(t0), q.copy(), v.copy())
+        measure = self._measurement(q, v)
+        measured = measure(q, v)
+        controller.reset(float(t0), measured[0].copy(), measured[1].copy())
         every = max(1, steps // _PROGRESS_REPORTS)
         if progress is not None:
             progress(0.0)
         bound, limits = self.disturbances, self.torque_limits
         for k in range(steps):
             t = float(log_t[k])
-            command = controller.compute(t, q.copy(), v.copy())
+            if k > 0:  # step 0 uses the measurement the controller was reset with
+                measured = measure(q, v)
+            command = controller.compute(t, measured[0].copy(), measured[1].copy())
             tau_cmd = np.asarray(command.tau, dtype=float)
             if tau_cmd.shape != (nv,):
                 raise SimulationError(
@@ -414,6 +468,32 @@ class Simulator:
         if progress is not None:
             progress(1.0)
         return make_log(steps, None)
+
+    def _measurement(
+        self, q0: FloatArray, v0: FloatArray
+    ) -> Callable[[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]:
+        """A fresh measurement function for one run: true state in, delayed and noisy state out.
+
+        Call it once per control step, in order, with the true state; the first ``measurement_delay`` calls
+        return (a noisy copy of) the initial state ``(q0, v0)``.
+        """
+        delay = self.measurement_delay
+        sigma_q, sigma_v = self.measurement_noise
+        noisy = sigma_q > 0 or sigma_v > 0
+        rng = np.random.default_rng(self.seed)
+        model, nv = self.model, self._nv
+        past: deque[tuple[FloatArray, FloatArray]] = deque(((q0, v0),) * delay, maxlen=delay + 1)
+
+        def measure(q: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+            past.append((q, v))
+            q_seen, v_seen = past[0]
+            if not noisy:
+                return q_seen, v_seen
+            dq = sigma_q * rng.standard_normal(nv)
+            dv = sigma_v * rng.standard_normal(nv)
+            return np.array(pin.integrate(model, q_seen, dq)), v_seen + dv
+
+        return measure
 
     @staticmethod
     def _record(
@@ -451,5 +531,7 @@ class Simulator:
         return (
             f"Simulator({self.plant.name!r}, dt={self.dt}, physics_dt={self._h}, "
             f"integrator={self.integrator!r}, "
-            f"disturbances={len(self.disturbances)}, torque_limits={self._limits_name!r})"
+            f"disturbances={len(self.disturbances)}, torque_limits={self._limits_name!r}, "
+            f"measurement_noise={self.measurement_noise}, measurement_delay={self.measurement_delay}, "
+            f"seed={self.seed})"
         )
