@@ -1,0 +1,259 @@
+"""Step timing: what one control step costs against the Pinocchio work it cannot avoid (``nsppc bench --speed``).
+
+For each robot and task, in one process, after a warm-up, over many repetitions (median, min, p90):
+
+* ``floor_us``: the minimal Pinocchio work of one control step plus one physics step, called directly:
+  ``computeAllTerms``, the frame Jacobian, ``J̇q̇`` from the frame's classical acceleration,
+  ``computeMinverse(q)``, ``aba`` and ``integrate``;
+* ``control_us``: ``PPCController.compute`` for a measured ``(t, q, v)`` (terms included);
+* ``step_us``: the control step plus one simulator step (``Simulator.step``: one semi-implicit Euler step at the
+  control period, the cheapest the simulator offers), as a run costs per control period; both are timed in one
+  closed loop holding a set point 1 cm away, so that the state evolves as in a run;
+* ``ratio = step_us / floor_us``.
+
+Robots: the planar arm (``xy``), the Panda (``xyz``, ``pose``) and generated serial chains of 20 and 50 revolute
+joints (``pose``). Also the wall time and peak memory of ``nsppc run`` on the paper's planar scenario, by phase.
+Timings are measurements for this machine, never asserted by tests.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import resource
+import tempfile
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from .atomic import atomic_write_bytes
+from .errors import NsppcWarning
+from .ppc import PPCController, PPCParams
+from .reference import Setpoints
+from .robot import Robot
+from .simulator import Simulator
+
+ROOT = Path(__file__).resolve().parents[2]
+PANDA_READY = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Median, minimum and 90th percentile of one measured call [µs]."""
+
+    median: float
+    min: float
+    p90: float
+
+
+@dataclass(frozen=True)
+class StepTiming:
+    """One robot and task (the fields of ``step_timing.json``)."""
+
+    robot: str
+    task: str
+    nv: int
+    floor_us: float
+    control_us: float
+    step_us: float
+    ratio: float
+    floor: Timing
+    control: Timing
+    step: Timing
+
+
+def measure(call: Callable[[], object], repetitions: int, warmup: int = 200) -> Timing:
+    """Time ``call`` ``repetitions`` times after ``warmup`` calls [µs]."""
+    for _ in range(warmup):
+        call()
+    samples = np.empty(repetitions)
+    clock = time.perf_counter
+    for i in range(repetitions):
+        start = clock()
+        call()
+        samples[i] = clock() - start
+    samples *= 1e6
+    return Timing(float(np.median(samples)), float(samples.min()), float(np.percentile(samples, 90)))
+
+
+def _summary(seconds: list[float]) -> Timing:
+    samples = 1e6 * np.asarray(seconds)
+    return Timing(float(np.median(samples)), float(samples.min()), float(np.percentile(samples, 90)))
+
+
+def chain_urdf(n: int) -> str:
+    """A serial chain of ``n`` revolute joints (axes alternating z, y, x), links 0.2 m, 1 kg, tip frame ``ee``."""
+    axes = ("0 0 1", "0 1 0", "1 0 0")
+    parts = ['<?xml version="1.0"?>', f'<robot name="chain{n}">', '  <link name="base"/>']
+    for i in range(n):
+        parent = "base" if i == 0 else f"link{i - 1}"
+        parts += [
+            f'  <joint name="joint{i}" type="revolute">',
+            f'    <parent link="{parent}"/><child link="link{i}"/>',
+            f'    <origin xyz="0 0 {0.0 if i == 0 else 0.2}"/><axis xyz="{axes[i % 3]}"/>',
+            '    <limit lower="-3.1" upper="3.1" effort="100" velocity="10"/>',
+            "  </joint>",
+            f'  <link name="link{i}"><inertial><origin xyz="0 0 0.1"/><mass value="1.0"/>',
+            '    <inertia ixx="0.004" iyy="0.004" izz="0.001" ixy="0" ixz="0" iyz="0"/></inertial></link>',
+        ]
+    parts += [
+        f'  <joint name="ee_joint" type="fixed"><parent link="link{n - 1}"/><child link="ee"/>',
+        '    <origin xyz="0 0 0.2"/></joint>',
+        '  <link name="ee"/>',
+        "</robot>",
+    ]
+    return "\n".join(parts) + "\n"
+
+
+def _cases(folder: Path) -> list[tuple[str, Robot, np.ndarray[Any, Any]]]:
+    planar = Robot.from_urdf(ROOT / "urdf/planar3/planar3.urdf", "ee", "xy", gravity=[0.0, -9.81, 0.0])
+    cases = [("planar3", planar, planar.solve_ik([0.4, 2.0], [0.5, 1.3, 1.3]))]
+    for task in ("xyz", "pose"):
+        cases.append(("panda", Robot.from_example("panda", task=task), np.array(PANDA_READY)))
+    for n in (20, 50):
+        path = folder / f"chain{n}.urdf"
+        path.write_text(chain_urdf(n))
+        robot = Robot.from_urdf(path, "ee", "pose")
+        cases.append((f"chain{n}", robot, np.full(n, 0.3)))
+    return cases
+
+
+def time_robot(name: str, robot: Robot, q: np.ndarray[Any, Any], repetitions: int) -> StepTiming:
+    """Measure the floor, the control step and the control + physics step of one robot and task."""
+    rng = np.random.default_rng(0)
+    v = 0.1 * rng.standard_normal(robot.nv)
+    model, data, fid = robot.model, robot.model.createData(), robot.frame_id
+    tau0 = np.zeros(robot.nv)
+    h = 1e-3
+    LWA = pin.LOCAL_WORLD_ALIGNED
+
+    def floor() -> None:
+        pin.computeAllTerms(model, data, q, v)
+        pin.getFrameJacobian(model, data, fid, LWA)
+        pin.getFrameClassicalAcceleration(model, data, fid, LWA)
+        pin.computeMinverse(model, data, q)
+        pin.aba(model, data, q, v, tau0)
+        pin.integrate(model, q, h * v)
+
+    target = robot.task_position(q) + 0.01
+    reference = Setpoints(np.array([target]), move_time=1e6, hold_time=1.0)
+    controller = PPCController(robot, reference, PPCParams(control_period=h))
+    simulator = Simulator(robot, h, integrator="euler")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NsppcWarning)
+        controller.reset(0.0, q, v)
+    f = measure(floor, repetitions)
+    # The control and physics steps are timed inside one closed loop, so that the state evolves as in a run
+    # (a controller called again and again on a frozen state winds its observer up).
+    state = [np.array(q, dtype=float), np.array(v, dtype=float)]
+    clock = time.perf_counter
+    control_samples, step_samples = [], []
+    for k in range(200 + repetitions):
+        t = (k + 1) * h
+        start = clock()
+        command = controller.compute(t, state[0], state[1])
+        middle = clock()
+        state[0], state[1] = simulator.step(state[0], state[1], command.tau, t)
+        end = clock()
+        if k >= 200:
+            control_samples.append(middle - start)
+            step_samples.append(end - start)
+    c, s = _summary(control_samples), _summary(step_samples)
+    return StepTiming(name, robot.task, robot.nv, f.median, c.median, s.median, s.median / f.median, f, c, s)
+
+
+def time_paper_run() -> dict[str, float]:
+    """Wall time of ``nsppc run`` on the paper's planar scenario by phase [s], its real-time factor, peak memory."""
+    from .config import load_config
+    from .experiment import run_experiment
+
+    start = time.perf_counter()
+    config = load_config(ROOT / "configs/paper_planar_step.yaml")
+    with tempfile.TemporaryDirectory() as folder:
+        result = run_experiment(config, Path(folder))
+    total = time.perf_counter() - start
+    simulated = float(result.log.t[-1] + result.scenario.simulator.dt) if len(result.log) else 0.0
+    return {
+        **{f"{phase}_s": value for phase, value in result.timings.items()},
+        "total_s": total,
+        "simulated_s": simulated,
+        "real_time_factor": simulated / result.timings["simulation"],
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+    }
+
+
+def markdown_table(timings: list[StepTiming], machine: str) -> str:
+    """The Markdown table of the README."""
+    lines = [
+        f"Measured on {machine} (medians [µs]; `nsppc bench --speed`).",
+        "",
+        "| robot | task | nv | floor_us | control_us | step_us | ratio |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for t in timings:
+        lines.append(
+            f"| {t.robot} | {t.task} | {t.nv} | {t.floor_us:.1f} | {t.control_us:.1f} | {t.step_us:.1f} "
+            f"| {t.ratio:.1f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def run_speed_benchmark(out: Path, repetitions: int = 2000) -> int:
+    """Run the step timing and the paper-run timing; write ``step_timing.json`` and ``step_timing.md``.
+
+    Returns:
+        The exit status: 0.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as folder:
+        timings = [time_robot(name, robot, q, repetitions) for name, robot, q in _cases(Path(folder))]
+    paper = time_paper_run()
+    machine = f"{_cpu_name()} ({os.cpu_count()} cores), Python {platform.python_version()}, pin {pin.__version__}"
+    record = {
+        "machine": machine,
+        "pinocchio": pin.__version__,
+        "repetitions": repetitions,
+        "robots": [asdict(t) for t in timings],
+        "paper_run": paper,
+        "one_time_costs_s": {"import_nsppc": _import_time(), "compile": 0.0},
+        "note": "no compile step: the control law is NumPy; import time measured in a fresh interpreter",
+    }
+    atomic_write_bytes(out / "step_timing.json", (json.dumps(record, indent=2) + "\n").encode())
+    table = markdown_table(timings, machine)
+    table += (
+        f"\nPaper scenario (`nsppc run configs/paper_planar_step.yaml`): simulation {paper['simulation_s']:.2f} s, "
+        f"metrics {paper['metrics_s']:.2f} s, plots {paper.get('plots_s', 0.0):.2f} s, replay "
+        f"{paper.get('replay_s', 0.0):.2f} s; {paper['real_time_factor']:.1f}x real time; peak memory "
+        f"{paper['peak_rss_mb']:.0f} MB.\n"
+    )
+    atomic_write_bytes(out / "step_timing.md", table.encode())
+    print(table)
+    return 0
+
+
+def _cpu_name() -> str:
+    """The processor's model name (from /proc/cpuinfo on Linux), else the machine type."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.machine()
+
+
+def _import_time() -> float:
+    """Wall time of ``import nsppc`` in a fresh interpreter [s]."""
+    import subprocess
+    import sys
+
+    code = "import time; s = time.perf_counter(); import nsppc; print(time.perf_counter() - s)"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    return float(result.stdout.strip())

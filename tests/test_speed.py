@@ -1,0 +1,30 @@
+"""The step-timing benchmark measures what it says (no timing is asserted: timings are benchmarks)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from nsppc import Robot
+from nsppc.speed import StepTiming, chain_urdf, markdown_table, time_robot
+
+
+def test_generated_chain_is_a_valid_redundant_arm(tmp_path: Path) -> None:
+    path = tmp_path / "chain20.urdf"
+    path.write_text(chain_urdf(20))
+    robot = Robot.from_urdf(path, "ee", "pose")
+    assert robot.nv == 20 and robot.task_dim == 6
+    np.testing.assert_allclose(robot.task_position(np.zeros(20)), [0.0, 0.0, 20 * 0.2], atol=1e-12)
+
+
+def test_time_robot_fills_every_field(tmp_path: Path) -> None:
+    robot = Robot.from_urdf(Path(__file__).parents[1] / "urdf/planar3/planar3.urdf", "ee", "xy")
+    timing = time_robot("planar3", robot, robot.solve_ik([0.4, 2.0], [0.5, 1.3, 1.3]), repetitions=50)
+    assert isinstance(timing, StepTiming) and timing.nv == 3 and timing.task == "xy"
+    for value in (timing.floor_us, timing.control_us, timing.step_us):
+        assert np.isfinite(value) and value > 0
+    assert timing.ratio == timing.step_us / timing.floor_us
+    assert timing.control.min <= timing.control.median <= timing.control.p90
+    table = markdown_table([timing], "test machine")
+    assert "| planar3 | xy | 3 |" in table and "test machine" in table
