@@ -120,20 +120,14 @@ def _posture_gains(
 
 
 @dataclass(frozen=True)
-class PIDTaskParams:
-    """Gains of :class:`PIDTaskController`, as tuning rules; the matrices are built at reset.
-
-    With the task inertia ``Mx0 = Mx(q0)`` at reset, the task loop is ``Mx0 ë ≈ −Kp e − Kd ė − Ki ∫e``, i.e. per
-    task direction ``s³ + 2ζω s² + ω² s + ω²/T_i``: stable for ``T_i > 1/(2ζω)``, three real poles for ``ζ = 1``
-    and ``T_i ω ≳ 7.5`` (the defaults: poles at about −33, −12 and −5.5 rad/s).
+class TaskBaselineParams:
+    """Gains shared by the task-space baselines (:class:`PIDTaskParams`, :class:`ImpedanceParams`).
 
     Attributes:
-        frequency: Task natural frequency ω [rad/s]: ``Kp = ω² Mx(q0)`` [N/m or N m/rad].
-        damping: Task damping ratio ζ [-]: ``Kd = 2ζω Mx(q0)`` [N s/m or N m s/rad].
-        integral_time: Integral time T_i [s]: ``Ki = Kp / T_i`` [N/(m s)]; ``math.inf`` turns the integral off.
-            The integral ``∫e`` restarts from zero at each new set point (each of ``plan.restarts``).
+        frequency: Task natural frequency ω [rad/s]; the stiffness is ``ω² Mx`` [N/m or N m/rad].
+        damping: Task damping ratio ζ [-]; the damping is ``2ζω Mx`` [N s/m or N m s/rad].
         null_frequency: Natural frequency ω_n of the null-space posture spring [rad/s]:
-            ``Kn = ω_n² M(q_d)`` [N m/rad].
+            ``Kn = ω_n² M(q_d)`` [N m/rad], fixed at reset.
         null_damping: Damping ratio ζ_n of the posture term [-]: ``Dn = 2 ζ_n ω_n M(q_d)`` [N m s/rad].
         posture: Desired posture ``q_d`` [rad]; ``None`` uses the configuration at reset.
         singularity: Damping of ``Mx`` and ``J#`` near singular configurations.
@@ -141,7 +135,6 @@ class PIDTaskParams:
 
     frequency: float = 25.0
     damping: float = 1.0
-    integral_time: float = 0.3
     null_frequency: float = 8.0
     null_damping: float = 1.0
     posture: tuple[float, ...] | None = None
@@ -150,9 +143,29 @@ class PIDTaskParams:
     def __post_init__(self) -> None:
         _positive(self.frequency, "frequency", "[rad/s]")
         _positive(self.damping, "damping", "[-]")
-        _positive(self.integral_time, "integral_time", "[s]", allow_inf=True)
         _positive(self.null_frequency, "null_frequency", "[rad/s]")
         _positive(self.null_damping, "null_damping", "[-]")
+
+
+@dataclass(frozen=True)
+class PIDTaskParams(TaskBaselineParams):
+    """Gains of :class:`PIDTaskController`, as tuning rules; the matrices are built at reset.
+
+    With the task inertia ``Mx0 = Mx(q0)`` at reset, the task loop is ``Mx0 ë ≈ −Kp e − Kd ė − Ki ∫e``, i.e. per
+    task direction ``s³ + 2ζω s² + ω² s + ω²/T_i``: stable for ``T_i > 1/(2ζω)``, three real poles for ``ζ = 1``
+    and ``T_i ω ≳ 7.5`` (the defaults: poles at about −33, −12 and −5.5 rad/s). The fields of
+    :class:`TaskBaselineParams` apply with ``Mx = Mx(q0)``: ``Kp = ω² Mx(q0)``, ``Kd = 2ζω Mx(q0)``.
+
+    Attributes:
+        integral_time: Integral time T_i [s]: ``Ki = Kp / T_i`` [N/(m s)]; ``math.inf`` turns the integral off.
+            The integral ``∫e`` restarts from zero at each new set point (each of ``plan.restarts``).
+    """
+
+    integral_time: float = 0.3
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _positive(self.integral_time, "integral_time", "[s]", allow_inf=True)
 
 
 class PIDTaskController:
@@ -411,34 +424,12 @@ def make_pid_joint(robot: Robot, reference: Reference, params: PIDJointParams | 
 
 
 @dataclass(frozen=True)
-class ImpedanceParams:
-    """Gains of :class:`ImpedanceController`, as tuning rules.
+class ImpedanceParams(TaskBaselineParams):
+    """Gains of :class:`ImpedanceController`, as tuning rules (the fields of :class:`TaskBaselineParams`).
 
-    On an exact model without disturbance the task closes as ``ë = −ω² e − 2ζω ė`` in every configuration.
-
-    Attributes:
-        frequency: Task natural frequency ω [rad/s]: stiffness ``Kx = ω² Mx(q)`` [N/m or N m/rad], with the
-            current task inertia.
-        damping: Task damping ratio ζ [-]: ``Dx = 2ζω Mx(q)`` [N s/m or N m s/rad].
-        null_frequency: Natural frequency ω_n of the null-space posture spring [rad/s]:
-            ``Kn = ω_n² M(q_d)`` [N m/rad], fixed at reset.
-        null_damping: Damping ratio ζ_n of the posture term [-]: ``Dn = 2 ζ_n ω_n M(q_d)`` [N m s/rad].
-        posture: Desired posture ``q_d`` [rad]; ``None`` uses the configuration at reset.
-        singularity: Damping of ``Mx`` and ``J#`` near singular configurations.
+    The stiffness ``Kx = ω² Mx(q)`` and damping ``Dx = 2ζω Mx(q)`` use the current task inertia, so on an exact
+    model without disturbance the task closes as ``ë = −ω² e − 2ζω ė`` in every configuration.
     """
-
-    frequency: float = 25.0
-    damping: float = 1.0
-    null_frequency: float = 8.0
-    null_damping: float = 1.0
-    posture: tuple[float, ...] | None = None
-    singularity: SingularityDamping = field(default_factory=SingularityDamping)
-
-    def __post_init__(self) -> None:
-        _positive(self.frequency, "frequency", "[rad/s]")
-        _positive(self.damping, "damping", "[-]")
-        _positive(self.null_frequency, "null_frequency", "[rad/s]")
-        _positive(self.null_damping, "null_damping", "[-]")
 
 
 class ImpedanceController:
