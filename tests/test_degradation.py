@@ -25,9 +25,9 @@ def panda_pose_controller(params: PPCParams) -> tuple[Robot, PPCController, Setp
 def test_sample_time_check_flags_the_papers_barrier_on_a_light_wrist() -> None:
     # P = I (the paper's V1) on the Panda's pose task: the orientation rows' barrier is far too stiff for 1 ms
     _, controller, _ = panda_pose_controller(PPCParams(barrier_weight=1.0, control_period=1e-3))
-    with pytest.warns(NsppcWarning, match=r"task row [345]: the funnel barrier's natural frequency is .* rad/s"):
+    with pytest.warns(NsppcWarning, match=r"task row \d: the funnel barrier's natural frequency is .* rad/s"):
         controller.reset(0.0, PANDA_READY, np.zeros(7))
-    assert len(controller.warnings) >= 3
+    assert {m.split(":")[0] for m in controller.warnings} >= {"task row 3", "task row 4", "task row 5"}
     assert all("omega*dt" in m for m in controller.warnings)
     assert max(controller.barrier_frequencies()[3:]) * 1e-3 > 0.3
     # the defaults scale the barrier with the inertia: nothing to report at 1 ms
