@@ -273,6 +273,7 @@ class BoundDisturbances:
         nv: Number of joints of the model.
         njoints: Number of Pinocchio joints of the model (``nv`` plus the universe, for 1-DOF joints).
         has_forces: Whether any :class:`PointForce` is present (if not, no external forces are computed).
+        active: Whether there is any disturbance at all.
     """
 
     def __init__(
@@ -289,6 +290,7 @@ class BoundDisturbances:
         self._torques = torques
         self._forces = forces
         self.has_forces = bool(forces)
+        self.active = bool(disturbances)
         self._zero_force = pin.Force.Zero()
         self._joints = sorted({force.joint for force in forces if force.joint > 0})
 

@@ -17,12 +17,14 @@ Departures from the paper, each checked in ``tests/test_funnel.py``:
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from .errors import FunnelError
+from .linalg import kernel
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
@@ -109,7 +111,7 @@ class FunnelSpec:
             if np.any(rho0 < rho_inf):
                 raise FunnelError(f"funnel rho0={rho0.tolist()} must be >= rho_inf={rho_inf.tolist()}")
         sign = np.where(e0 >= 0.0, 1.0, -1.0)
-        return Funnel(t0=t0, rho0=rho0, rho_inf=rho_inf, decay=self.decay, delta=self.delta, sign=sign)
+        return Funnel(t0=float(t0), rho0=rho0, rho_inf=rho_inf, decay=self.decay, delta=self.delta, sign=sign)
 
 
 def _per_component(value: float | tuple[float, ...], m: int, name: str) -> FloatArray:
@@ -119,6 +121,69 @@ def _per_component(value: float | tuple[float, ...], m: int, name: str) -> Float
     if array.shape != (m,):
         raise FunnelError(f"funnel {name} must have 1 or {m} entries (one per error component), got {array.size}")
     return array
+
+
+@kernel
+def rho_kernel(
+    t: float,
+    t0: float,
+    rho0: FloatArray,
+    rho_inf: FloatArray,
+    decay: float,
+    rho: FloatArray,
+    rho_dot: FloatArray,
+    rho_ddot: FloatArray,
+) -> None:
+    """``ρ``, ``ρ̇`` and ``ρ̈`` at time ``t`` [s] (eq. 19) into the three output arrays."""
+    fade = math.exp(-decay * (t - t0))
+    for i in range(rho0.shape[0]):
+        f = (rho0[i] - rho_inf[i]) * fade
+        rho[i] = f + rho_inf[i]
+        rho_dot[i] = -decay * f
+        rho_ddot[i] = decay * decay * f
+
+
+@kernel
+def transform_kernel(
+    e: FloatArray,
+    rho: FloatArray,
+    sign: FloatArray,
+    delta: float,
+    xi: FloatArray,
+    slope: FloatArray,
+    margin: FloatArray,
+) -> bool:
+    """The centred transformed error (eqs. 22–23) and its slope into ``xi``, ``slope``, ``margin``.
+
+    Returns:
+        Whether every component is inside the funnel; outside, ``s`` is clamped just inside the bound.
+    """
+    d = delta
+    width = 1.0 + d
+    inside = True
+    for i in range(e.shape[0]):
+        u = sign[i] * e[i] / rho[i]  # mirrored onto the non-negative branch, admissible on (−δ, 1)
+        margin[i] = min(1.0 - u, u + d)
+        if not margin[i] > 0.0:
+            inside = False
+    for i in range(e.shape[0]):
+        u = sign[i] * e[i] / rho[i]
+        if not inside:
+            u = min(max(u, -d + _EDGE * width), 1.0 - _EDGE * width)
+        xi[i] = sign[i] * math.log((u + d) / (d * (1.0 - u)))
+        slope[i] = (1.0 + d) / ((u + d) * (1.0 - u))
+    return inside
+
+
+@kernel
+def bounds_kernel(sign: FloatArray, delta: float, rho: FloatArray, lower: FloatArray, upper: FloatArray) -> None:
+    """Lower and upper bounds on the error for half-widths ``rho`` ``(K, m)`` into ``lower``, ``upper``."""
+    for k in range(rho.shape[0]):
+        for i in range(rho.shape[1]):
+            if sign[i] > 0.0:
+                lower[k, i], upper[k, i] = -delta * rho[k, i], rho[k, i]
+            else:
+                lower[k, i], upper[k, i] = -rho[k, i], delta * rho[k, i]
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,14 +208,18 @@ class Funnel:
 
     def rho(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``ρ``, ``ρ̇`` and ``ρ̈`` at time ``t`` (eq. 19)."""
-        fade = (self.rho0 - self.rho_inf) * np.exp(-self.decay * (t - self.t0))
-        return fade + self.rho_inf, -self.decay * fade, self.decay**2 * fade
+        m = len(self.rho0)
+        rho, rho_dot, rho_ddot = np.empty(m), np.empty(m), np.empty(m)
+        rho_kernel(float(t), self.t0, self.rho0, self.rho_inf, self.decay, rho, rho_dot, rho_ddot)
+        return rho, rho_dot, rho_ddot
 
     def bounds(self, rho: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Lower and upper bounds on the error for half-widths ``rho``."""
-        lower = np.where(self.sign > 0, -self.delta * rho, -rho)
-        upper = np.where(self.sign > 0, rho, self.delta * rho)
-        return lower, upper
+        """Lower and upper bounds on the error for half-widths ``rho`` (``(m,)`` or ``(K, m)``)."""
+        rows = np.ascontiguousarray(rho, dtype=np.float64)
+        table = rows.reshape(-1, len(self.sign))
+        lower, upper = np.empty_like(table), np.empty_like(table)
+        bounds_kernel(self.sign, self.delta, table, lower, upper)
+        return lower.reshape(rows.shape), upper.reshape(rows.shape)
 
     def transform(self, e: FloatArray, rho: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, bool]:
         """The transformed error (eqs. 22–23, centred) and its slope.
@@ -164,13 +233,9 @@ class Funnel:
             nearer bound divided by ρ, negative outside), and whether every component is inside. Outside the
             funnel ``s`` is clamped just inside the bound so that the values stay finite.
         """
-        d = self.delta
-        u = self.sign * e / rho  # mirrored onto the non-negative branch, admissible on (−δ, 1)
-        margin = np.minimum(1.0 - u, u + d)
-        inside = bool(np.all(margin > 0.0))
-        if not inside:
-            width = 1.0 + d
-            u = np.clip(u, -d + _EDGE * width, 1.0 - _EDGE * width)
-        xi = self.sign * np.log((u + d) / (d * (1.0 - u)))
-        slope = (1.0 + d) / ((u + d) * (1.0 - u))
-        return xi, slope, margin, inside
+        e_array = np.asarray(e, dtype=np.float64)
+        m = len(e_array)
+        xi, slope, margin = np.empty(m), np.empty(m), np.empty(m)
+        rho_array = np.asarray(rho, dtype=np.float64)
+        inside = transform_kernel(e_array, rho_array, self.sign, self.delta, xi, slope, margin)
+        return xi, slope, margin, bool(inside)

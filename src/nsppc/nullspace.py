@@ -1,4 +1,4 @@
-"""Inertia-weighted task / null-space decomposition (paper eqs. 6–10) and its time derivatives, in plain NumPy.
+"""Inertia-weighted task / null-space decomposition (paper eqs. 6–10) and its time derivatives.
 
 For a task Jacobian ``J`` (m × n, n > m) and inertia ``M``:
 
@@ -7,10 +7,19 @@ For a task Jacobian ``J`` (m × n, n > m) and inertia ``M``:
 * ``Mλ = Zᵀ M Z``, the null-space inertia (the paper's text writes its inverse);
 * ``[J; Z#]⁻¹ = [J#, Z]`` (eq. 9), so ``q̇ = J# ẋ + Z λ`` with ``λ = Z# q̇`` (eq. 10).
 
-The SVD basis is not continuous in time: its columns can flip sign or rotate inside ``ker J`` from one call to
-the next. :class:`NullSpaceBasis` keeps it continuous by aligning each new basis to the previous one (orthogonal
-Procrustes), which to second order per step is the basis carried by ``Ż = −J⁺ J̇ Z`` (it keeps ``J Z = 0`` and
-``ZᵀŻ = 0``). ``Ż`` is taken from that formula, never from differencing.
+A basis from a factorization (SVD or QR) is not continuous in time: its columns can flip sign or rotate inside
+``ker J`` from one call to the next. :class:`NullSpaceBasis` keeps it continuous by aligning each new basis to the
+previous one (orthogonal Procrustes), which to second order per step is the basis carried by ``Ż = −J⁺ J̇ Z`` (it
+keeps ``J Z = 0`` and ``ZᵀŻ = 0``). ``Ż`` is taken from that formula, never from differencing.
+
+The aligned basis is computed without an SVD (:func:`basis_kernel`): with ``Jᵀ = Q₁ R`` (Householder QR, ``Q₁``
+orthonormal, n × m) the Procrustes solution is the polar factor of the projected previous basis
+``W = (I − Q₁Q₁ᵀ) Z_prev = Z_prev − Q₁ B`` with ``B = Q₁ᵀ Z_prev`` (m × r). As ``WᵀW = I − BᵀB``,
+
+    ``Z = W (I − BᵀB)^(−1/2) = W + (W Bᵀ) H B``,  ``H = h(B Bᵀ)``,  ``h(x) = ((1 − x)^(−1/2) − 1) / x``,
+
+an m × m eigenproblem: the cost is O(n m r), never O(n r²) or an r × r SVD. It equals the SVD-and-Procrustes
+basis of :func:`align_basis` (the same polar factor), checked in ``tests/test_nullspace.py``.
 
 Near a singular ``J`` the inverses are damped (damped least squares on the singular values) so that nothing
 becomes infinite; :attr:`Decomposition.damping` reports it.
@@ -18,10 +27,13 @@ becomes infinite; :attr:`Decomposition.damping` reports it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from .linalg import householder_qr, kernel, smallest_singular_value, symmetric_eig
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
@@ -41,9 +53,15 @@ class SingularityDamping:
 
     def mu2(self, sigma_min: float) -> float:
         """Squared damping for the smallest singular value ``sigma_min``."""
-        if sigma_min >= self.threshold:
-            return 0.0
-        return (1.0 - (sigma_min / self.threshold) ** 2) * self.max_damping**2
+        return float(damping_kernel(float(sigma_min), float(self.threshold), float(self.max_damping)))
+
+
+@kernel
+def damping_kernel(sigma_min: float, threshold: float, max_damping: float) -> float:
+    """Squared damping ``μ²`` of :class:`SingularityDamping` for the smallest singular value ``sigma_min``."""
+    if sigma_min >= threshold:
+        return 0.0
+    return (1.0 - (sigma_min / threshold) ** 2) * max_damping**2
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,18 +99,123 @@ class Decomposition:
     damping: float
 
 
+#: Largest eigenvalue of ``B Bᵀ`` (the squared cosine between a previous basis direction and the row space of
+#: ``J``) for which the previous basis is followed; beyond it the basis has turned by more than ~89.9° in one step
+#: (a jump, not a motion) and a fresh basis is taken.
+_FOLLOW_LIMIT = 1.0 - 1e-6
+
+
+@kernel
+def _polar_align(Q: FloatArray, m: int, Z: FloatArray) -> bool:
+    """Replace the orthonormal ``Z`` (n × r) by the polar factor of its projection onto ``span(Q[:, m:])``.
+
+    ``Q`` is orthogonal (n × n); its first ``m`` columns span the complement. Returns ``False`` (``Z`` unchanged)
+    when the projection has lost rank, see :data:`_FOLLOW_LIMIT`.
+    """
+    n, r = Z.shape
+    B = np.zeros((m, r))
+    for a in range(m):
+        for c in range(r):
+            s = 0.0
+            for i in range(n):
+                s += Q[i, a] * Z[i, c]
+            B[a, c] = s
+    G = np.zeros((m, m))
+    for a in range(m):
+        for b in range(m):
+            s = 0.0
+            for c in range(r):
+                s += B[a, c] * B[b, c]
+            G[a, b] = s
+    x, V, work = np.empty(m), np.empty((m, m)), np.empty((m, m))
+    symmetric_eig(G, x, V, work)
+    for a in range(m):
+        if x[a] > _FOLLOW_LIMIT:
+            return False
+    h = np.empty(m)
+    for a in range(m):
+        xa = max(x[a], 0.0)
+        # ((1 − x)^(−1/2) − 1)/x, by its series where the division loses digits
+        h[a] = 0.5 + 0.375 * xa + 0.3125 * xa * xa if xa < 1e-4 else (1.0 / math.sqrt(1.0 - xa) - 1.0) / xa
+    HB = np.zeros((m, r))  # H B with H = V diag(h) Vᵀ
+    VtB = np.zeros((m, r))
+    for a in range(m):
+        for c in range(r):
+            s = 0.0
+            for b in range(m):
+                s += V[b, a] * B[b, c]
+            VtB[a, c] = s * h[a]
+    for a in range(m):
+        for c in range(r):
+            s = 0.0
+            for b in range(m):
+                s += V[a, b] * VtB[b, c]
+            HB[a, c] = s
+    W = np.empty((n, r))
+    for i in range(n):
+        for c in range(r):
+            s = Z[i, c]
+            for a in range(m):
+                s -= Q[i, a] * B[a, c]
+            W[i, c] = s
+    WBt = np.zeros((n, m))
+    for i in range(n):
+        for a in range(m):
+            s = 0.0
+            for c in range(r):
+                s += W[i, c] * B[a, c]
+            WBt[i, a] = s
+    for i in range(n):
+        for c in range(r):
+            s = W[i, c]
+            for a in range(m):
+                s += WBt[i, a] * HB[a, c]
+            Z[i, c] = s
+    return True
+
+
+@kernel
+def basis_kernel(J: FloatArray, Z: FloatArray, follow: bool, Q: FloatArray, R: FloatArray) -> bool:
+    """The null-space basis of ``J`` (m × n) into ``Z`` (n × r), aligned to the basis ``Z`` holds if ``follow``.
+
+    Args:
+        J: Task Jacobian ``(m, n)``.
+        Z: In: the previous orthonormal basis (read if ``follow``); out: the new one, ``J Z = 0``, ``ZᵀZ = I``.
+        follow: Align to the previous basis (else any orthonormal basis of ``ker J``).
+        Q: Out: the orthogonal factor of ``Jᵀ = Q [R; 0]`` ``(n, n)``; ``Q[:, :m]`` spans the complement of ``Z``.
+        R: Out: the triangular factor ``(m, m)``; its singular values are those of ``J``.
+
+    Returns:
+        Whether the new basis follows the previous one (``False`` at the first call or after a jump).
+    """
+    m, n = J.shape
+    Jt = np.empty((n, m))
+    for i in range(n):
+        for a in range(m):
+            Jt[i, a] = J[a, i]
+    householder_qr(Jt, Q, R, np.empty((n, m)))
+    if follow and _polar_align(Q, m, Z):
+        return True
+    for i in range(n):
+        for c in range(n - m):
+            Z[i, c] = Q[i, m + c]
+    return False
+
+
 def align_basis(Z: FloatArray, Z_previous: FloatArray | None) -> FloatArray:
-    """Rotate the basis ``Z`` inside its span to be as close as possible to ``Z_previous``.
+    """Rotate the orthonormal basis ``Z`` inside its span to be as close as possible to ``Z_previous``.
 
     Solves ``min ‖Z Q − Z_previous‖`` over orthogonal ``Q`` (orthogonal Procrustes); ``Z Q`` spans the same
-    space as ``Z``.
+    space as ``Z``. Computed like :func:`basis_kernel`, as the polar factor of the projection of ``Z_previous``.
     """
     if Z_previous is None:
         return Z
-    if Z.shape[1] == 1:
-        return Z if float(Z[:, 0] @ Z_previous[:, 0]) >= 0.0 else -Z
-    U, _, Vt = np.linalg.svd(Z.T @ Z_previous)
-    return Z @ (U @ Vt)
+    n, r = Z.shape
+    complement = np.linalg.svd(Z)[0][:, r:] if r < n else np.zeros((n, 0))
+    # ker of complementᵀ is span Z; follow Z_previous inside it
+    aligned = np.array(Z_previous, dtype=float)
+    basis_kernel(np.ascontiguousarray(complement.T), aligned, True, np.empty((n, n)), np.empty((n - r, n - r)))
+    return aligned
 
 
 class NullSpaceBasis:
@@ -132,15 +255,16 @@ class NullSpaceBasis:
         Returns:
             The decomposition; the basis is aligned to the one of the previous call.
         """
-        m = J.shape[0]
-        U, sigma, Vt = np.linalg.svd(J)
-        Z = align_basis(Vt[m:].T, self._previous)
+        m, n = J.shape
+        Z = np.zeros((n, n - m)) if self._previous is None else np.array(self._previous, dtype=float)
+        Q, R = np.empty((n, n)), np.empty((m, m))
+        basis_kernel(np.asarray(J, dtype=float), Z, self._previous is not None, Q, R)
         self._previous = Z
-        sigma_min = float(sigma[-1])
+        sigma_min = float(smallest_singular_value(R, np.empty((m, m))))
         mu2 = self.damping.mu2(sigma_min)
 
-        # J⁺ = V Σ⁺ Uᵀ (damped near a singularity); Ż = −J⁺ J̇ Z keeps J Z = 0 and Zᵀ Ż = 0.
-        pinv = Vt[:m].T @ ((sigma / (sigma**2 + mu2))[:, None] * U.T)
+        # J⁺ = Jᵀ (J Jᵀ + μ²)⁻¹ (damped near a singularity); Ż = −J⁺ J̇ Z keeps J Z = 0 and Zᵀ Ż = 0.
+        pinv = J.T @ np.linalg.inv(J @ J.T + mu2 * np.eye(m))
         Zdot = -pinv @ (Jdot @ Z)
 
         A = J @ Minv @ J.T

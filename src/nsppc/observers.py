@@ -3,6 +3,9 @@
 Both estimate ``τ_d`` in the paper's convention ``M q̈ + C q̇ + g + τ_d = τ`` (eq. 1). The controller uses only the
 estimate's effect on the task, ``J M⁻¹ τ̂`` (eq. 26 corrected), so the null-space part of the disturbance is left
 to the null-space spring: the body stays compliant.
+
+Each observer keeps its state in one array (a row per quantity) and advances it with :func:`update_kernel`, the
+compiled law the control step calls directly; the classes own the state and call the same kernel.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
+from .linalg import kernel
 from .robot import Terms
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
@@ -42,29 +46,163 @@ class DisturbanceObserver(Protocol):
     def undo(self) -> None:
         """Take the last update back when the torque computed with it had to be clipped (anti-windup)."""
 
+    @property
+    def kind(self) -> int:
+        """Which law :func:`update_kernel` applies: :data:`NONE`, :data:`ADAPTIVE` or :data:`MOMENTUM`."""
 
-class NoObserver:
-    """No estimate: ``τ̂_d = 0``."""
+    @property
+    def state(self) -> FloatArray:
+        """The observer's state, a row per quantity ``(rows, n)``, updated in place by :func:`update_kernel`."""
 
-    def __init__(self, n: int) -> None:
-        self._zero = np.zeros(n)
+    @property
+    def gain_matrix(self) -> FloatArray:
+        """``Γ⁻¹`` of the adaptive law ``(n, n)`` (zeros for the others)."""
+
+    @property
+    def rate(self) -> float:
+        """The momentum observer's rate ``K_O`` [1/s] (0 for the others)."""
+
+
+#: Observer kinds of :func:`update_kernel`.
+NONE, ADAPTIVE, MOMENTUM = 0, 1, 2
+# State rows: adaptive [τ̂, τ̂ before the last update]; momentum [r, ∫(τ + Cᵀq̇ − g + r), p(0), Cᵀq̇ − g].
+_TAU_HAT, _BEFORE = 0, 1
+_RESIDUAL, _INTEGRAL, _P0, _DRIFT = 0, 1, 2, 3
+
+
+@kernel
+def update_kernel(
+    kind: int,
+    state: FloatArray,
+    Gamma_inv: FloatArray,
+    rate: float,
+    dt: float,
+    Jsharp: FloatArray,
+    z: FloatArray,
+    momentum: FloatArray,
+    drift: FloatArray,
+    tau: FloatArray,
+) -> None:
+    """Advance an observer's ``state`` by ``dt`` [s] (see :meth:`DisturbanceObserver.update`).
+
+    Args:
+        kind: :data:`NONE`, :data:`ADAPTIVE` (eq. 31) or :data:`MOMENTUM`.
+        state: The observer's state rows, updated in place.
+        Gamma_inv: ``Γ⁻¹`` ``(n, n)`` (adaptive).
+        rate: ``K_O`` [1/s] (momentum).
+        dt: Time since the previous update [s].
+        Jsharp: ``J#`` ``(n, m)`` (adaptive).
+        z: The residual task velocity ``(m,)`` (adaptive).
+        momentum: ``M q̇`` of the current state ``(n,)`` (momentum).
+        drift: ``Cᵀq̇ − g`` of the current state ``(n,)`` [N m] (momentum).
+        tau: Torque applied since the previous update ``(n,)`` [N m] (momentum).
+    """
+    n = state.shape[1]
+    if kind == ADAPTIVE:
+        # dτ̂/dt = −Γ⁻¹ J# z (eq. 31), explicit Euler
+        Jz = np.zeros(n)
+        for i in range(n):
+            for a in range(z.shape[0]):
+                Jz[i] += Jsharp[i, a] * z[a]
+        for i in range(n):
+            state[_BEFORE, i] = state[_TAU_HAT, i]
+        for i in range(n):
+            s = 0.0
+            for j in range(n):
+                s += Gamma_inv[i, j] * Jz[j]
+            state[_TAU_HAT, i] -= dt * s
+    elif kind == MOMENTUM:
+        for i in range(n):
+            state[_INTEGRAL, i] += dt * (tau[i] + state[_DRIFT, i] + state[_RESIDUAL, i])
+            state[_RESIDUAL, i] = rate * (momentum[i] - state[_P0, i] - state[_INTEGRAL, i])
+            state[_DRIFT, i] = drift[i]
+
+
+@kernel
+def estimate_kernel(kind: int, state: FloatArray, out: FloatArray) -> None:
+    """The estimate ``τ̂_d`` [N m] of an observer's ``state`` into ``out``."""
+    for i in range(out.shape[0]):
+        if kind == ADAPTIVE:
+            out[i] = state[_TAU_HAT, i]
+        elif kind == MOMENTUM:
+            out[i] = -state[_RESIDUAL, i]
+        else:
+            out[i] = 0.0
+
+
+@kernel
+def undo_kernel(kind: int, state: FloatArray) -> None:
+    """Take the last update back (adaptive only: the momentum residual integrates the torque applied)."""
+    if kind == ADAPTIVE:
+        for i in range(state.shape[1]):
+            state[_TAU_HAT, i] = state[_BEFORE, i]
+
+
+class _Observer:
+    """State and kernel calls shared by the observers."""
+
+    kind = NONE
+
+    def __init__(self, n: int, rows: int, Gamma_inv: FloatArray | None = None, rate: float = 0.0) -> None:
+        self._state = np.zeros((rows, n))
+        self._gain_matrix = np.zeros((n, n)) if Gamma_inv is None else np.ascontiguousarray(Gamma_inv, dtype=float)
+        self._rate = float(rate)
+
+    @property
+    def state(self) -> FloatArray:
+        """The state rows (see :data:`ADAPTIVE`, :data:`MOMENTUM`)."""
+        return self._state
+
+    @property
+    def gain_matrix(self) -> FloatArray:
+        """``Γ⁻¹`` (zeros unless adaptive)."""
+        return self._gain_matrix
+
+    @property
+    def rate(self) -> float:
+        """``K_O`` [1/s] (0 unless momentum)."""
+        return self._rate
 
     @property
     def estimate(self) -> FloatArray:
-        """Always zero."""
-        return self._zero
+        """``τ̂_d`` [N m] (a new array)."""
+        out = np.empty(self._state.shape[1])
+        estimate_kernel(self.kind, self._state, out)
+        return out
+
+    def update(self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray) -> None:
+        """Advance the estimate by ``dt`` [s] (see :class:`DisturbanceObserver`)."""
+        update_kernel(
+            self.kind,
+            self._state,
+            self._gain_matrix,
+            self._rate,
+            float(dt),
+            np.asarray(Jsharp, dtype=float),
+            np.asarray(z, dtype=float),
+            terms.M @ terms.v,
+            terms.C.T @ terms.v - terms.g,
+            np.asarray(tau, dtype=float),
+        )
+
+    def undo(self) -> None:
+        """Take the last update back (its step's torque was clipped)."""
+        undo_kernel(self.kind, self._state)
+
+
+class NoObserver(_Observer):
+    """No estimate: ``τ̂_d = 0``."""
+
+    kind = NONE
+
+    def __init__(self, n: int) -> None:
+        super().__init__(n, rows=1)
 
     def reset(self, terms: Terms) -> None:
         """Nothing to reset."""
 
-    def update(self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray) -> None:
-        """Nothing to update."""
 
-    def undo(self) -> None:
-        """Nothing to undo."""
-
-
-class AdaptiveObserver:
+class AdaptiveObserver(_Observer):
     """The adaptive law ``dτ̂/dt = −Γ⁻¹ J# z`` (eq. 31), integrated with explicit Euler.
 
     With ``τ̃ = τ̂ − τ_d`` it cancels the cross term ``zᵀ J#ᵀ τ̃`` of the task Lyapunov function
@@ -78,70 +216,43 @@ class AdaptiveObserver:
         Gamma_inv: ``Γ⁻¹`` ``(n, n)``, symmetric positive definite [N m / rad].
     """
 
+    kind = ADAPTIVE
+
     def __init__(self, Gamma_inv: FloatArray) -> None:
-        self.Gamma_inv = Gamma_inv
-        self._tau_hat = np.zeros(Gamma_inv.shape[0])
-        self._before = self._tau_hat
+        super().__init__(Gamma_inv.shape[0], rows=2, Gamma_inv=Gamma_inv)
 
     @property
-    def estimate(self) -> FloatArray:
-        """``τ̂_d`` [N m]."""
-        return self._tau_hat
+    def Gamma_inv(self) -> FloatArray:
+        """``Γ⁻¹``."""
+        return self._gain_matrix
 
     def reset(self, terms: Terms) -> None:
         """Zero the estimate."""
-        self._tau_hat = np.zeros_like(self._tau_hat)
-        self._before = self._tau_hat
-
-    def update(self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray) -> None:
-        """One Euler step of eq. (31) with the current ``J# z``."""
-        self._before = self._tau_hat
-        self._tau_hat = self._tau_hat - dt * (self.Gamma_inv @ (Jsharp @ z))
-
-    def undo(self) -> None:
-        """Take the last update back (its step's torque was clipped)."""
-        self._tau_hat = self._before
+        self._state[:] = 0.0
 
 
-class MomentumObserver:
+class MomentumObserver(_Observer):
     """The generalized-momentum observer (residual-based external-torque estimator).
 
     With ``p = M q̇``, the dynamics give ``ṗ = τ + Cᵀ q̇ − g − τ_d``. The residual
     ``r = K_O (p − p(0) − ∫ (τ + Cᵀ q̇ − g + r) ds)`` obeys ``ṙ = K_O (−τ_d − r)``: a first-order filter of the
-    external torque ``−τ_d`` with rate ``K_O``, needing no acceleration. The estimate is ``τ̂_d = −r``.
+    external torque ``−τ_d`` with rate ``K_O``, needing no acceleration. The estimate is ``τ̂_d = −r``. The
+    integral is explicit Euler over each period, and ``tau`` is the applied (clipped) torque, so saturation needs
+    no special care (:meth:`undo` does nothing).
 
     Args:
         gain: Observer rate ``K_O`` [1/s] (time constant ``1/K_O``).
         n: Number of joints.
     """
 
-    def __init__(self, gain: float, n: int) -> None:
-        self.gain = gain
-        self._r = np.zeros(n)
-        self._integral = np.zeros(n)
-        self._p0 = np.zeros(n)
-        self._drift = np.zeros(n)
+    kind = MOMENTUM
 
-    @property
-    def estimate(self) -> FloatArray:
-        """``τ̂_d = −r`` [N m]."""
-        return -self._r
+    def __init__(self, gain: float, n: int) -> None:
+        super().__init__(n, rows=4, rate=gain)
+        self.gain = gain
 
     def reset(self, terms: Terms) -> None:
         """Start from the momentum of the measured state with a zero residual."""
-        self._p0 = terms.M @ terms.v
-        self._r = np.zeros_like(self._r)
-        self._integral = np.zeros_like(self._integral)
-        self._drift = terms.C.T @ terms.v - terms.g
-
-    def undo(self) -> None:
-        """Nothing to undo: the residual integrates the torque actually applied, clipped or not."""
-
-    def update(self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray) -> None:
-        """Integrate the momentum balance over the last period (explicit Euler) and update the residual.
-
-        ``tau`` is the applied (clipped) torque, so saturation needs no special care here.
-        """
-        self._integral = self._integral + dt * (tau + self._drift + self._r)
-        self._r = self.gain * (terms.M @ terms.v - self._p0 - self._integral)
-        self._drift = terms.C.T @ terms.v - terms.g
+        self._state[:] = 0.0
+        self._state[_P0] = terms.M @ terms.v
+        self._state[_DRIFT] = terms.C.T @ terms.v - terms.g

@@ -20,26 +20,30 @@ stiffer than a 1 ms loop can hold on its orientation rows (the Panda's pose task
 from __future__ import annotations
 
 import dataclasses
+import math
 import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from . import control_law as law
 from .errors import ControllerError, NsppcWarning, list_choices
 from .funnel import Funnel, FunnelSpec
-from .nullspace import Decomposition, NullSpaceBasis, SingularityDamping
+from .nullspace import NullSpaceBasis, SingularityDamping
 from .observers import OBSERVERS, AdaptiveObserver, DisturbanceObserver, MomentumObserver, NoObserver
-from .protocol import Command, check_measured_state, register_controller
+from .protocol import Command, Diagnostics, check_measured_state, register_controller
 from .reference import Plan, Reference
 from .robot import Robot
-from .task import task_error
+from .task import check_reference, error_of
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 FUNNEL_RECOVERIES: tuple[str, ...] = ("widen", "clamp")
 #: ``ω · dt`` above which a mode of the sampled loop is reported as too fast for the control period.
 SAMPLE_TIME_LIMIT = 0.15
 Gain = float | tuple[float, ...] | tuple[tuple[float, ...], ...]
+_NO_ROTATION = np.eye(3)
+_T, _DT, _FOLLOW, _SEGMENT, _WIDENINGS = law.T, law.DT, law.FOLLOW, law.SEGMENT, law.WIDENINGS
 
 
 def gain_matrix(value: Gain | FloatArray, size: int, name: str) -> FloatArray:
@@ -362,112 +366,115 @@ class PPCController:
         self._tau_previous = np.zeros(self.robot.nv)
         self.widenings = 0
         self._rho_inf_scale = 1.0
+        self._prepare_kernel()
+
+    def _prepare_kernel(self) -> None:
+        """The arrays :func:`nsppc.control_law.control_step` reads, built once per reset."""
+        p = self.params
+        n, m = self.robot.nv, self.robot.task_dim
+        r = n - m
+        limits = np.full(n, np.inf) if self._limits is None else self._limits
+        self._gains = np.concatenate(
+            [
+                self.P,
+                (np.zeros((m, m)) if self._kp is None else self._kp).ravel(),
+                (np.zeros((r, r)) if self._klam is None else self._klam).ravel(),
+                limits,
+            ]
+        ).astype(np.float64)
+        scalars = np.zeros(law.N_SCALARS)
+        scalars[law.DECAY] = self.funnel_spec.decay
+        scalars[law.DELTA] = self.funnel_spec.delta
+        scalars[law.CLAMP] = 1.0 if p.funnel_recovery == "clamp" else 0.0
+        scalars[law.K1] = p.k1
+        scalars[law.KP_RATE] = p.kp_rate
+        scalars[law.FIXED_KP] = 0.0 if self._kp is None else 1.0
+        scalars[law.NULL_RATE] = 2.0 * p.null_damping * p.null_frequency
+        scalars[law.FIXED_KLAM] = 0.0 if self._klam is None else 1.0
+        scalars[law.THRESHOLD] = p.singularity.threshold
+        scalars[law.MAX_DAMPING] = p.singularity.max_damping
+        scalars[law.OBSERVER] = self.observer.kind
+        scalars[law.OBSERVER_RATE] = self.observer.rate
+        self._scalars = scalars
+        self._funnel_rows = np.zeros((3, m))
+        self._Kv = np.ascontiguousarray(self.Kv, dtype=np.float64)
+        self._Z = np.zeros((n, r))
+        self._layout = law.diagnostics_layout(n, m)
+        self._diagnostics_size = law.diagnostics_size(n, m)
+        self._position_rows = self.robot.position_rows
+        self._n = n
+        self._V_index = self._layout["V"][0]
+        self._gamma_inv = self.observer.gain_matrix
+        self._observer_state = self.observer.state
+
+    def _start_funnel(self, funnel: Funnel) -> None:
+        self.funnel = funnel
+        self._funnel_rows[0] = funnel.rho0
+        self._funnel_rows[1] = funnel.rho_inf
+        self._funnel_rows[2] = funnel.sign
+        self._scalars[law.T0] = funnel.t0
 
     def compute(self, t: float, q: FloatArray, v: FloatArray) -> Command:
         """The torque for the measured state ``(q, v)`` at time ``t`` [s].
 
         Raises:
-            ControllerError: Not reset, or the measured state is not finite.
+            ControllerError: Not reset, the measured state is not finite, or the reference does not fit the task.
         """
         if self.plan is None:
             raise ControllerError("PPCController.compute called before reset")
-        check_measured_state(q, v, t)
-        p = self.params
-        terms = self.robot.terms(q, v)
+        if not math.isfinite(t):
+            raise ControllerError(f"measured time is not finite: {t}")
+        M, Minv, C, nle, _, J6, J6dot, position, rotation = self.robot.pinocchio_terms(q, v)
         ref = self.plan.sample(t)
-        err = task_error(terms, ref)
         restarts = self.plan.restarts
-        while self._next_restart < len(restarts) and t >= restarts[self._next_restart] - 1e-9:
-            self.funnel = self._active_spec().start(t, err.e)  # eq. (19) restarts at each new set point
-            self._segment = self._next_restart
-            self._next_restart += 1
+        if self._next_restart < len(restarts) and t >= restarts[self._next_restart] - 1e-9:
+            while self._next_restart < len(restarts) and t >= restarts[self._next_restart] - 1e-9:
+                self._segment = self._next_restart
+                self._next_restart += 1
+            check_measured_state(q, v, t)
+            check_reference(self._position_rows, self.robot.task_dim, ref)
+            e = error_of(J6[: self.robot.task_dim], J6dot[: self.robot.task_dim], position, rotation, v, ref).e
+            self._start_funnel(self._active_spec().start(t, e))  # eq. (19) restarts at each new set point
         if self.funnel is None:
             raise ControllerError(f"compute at t={t:.6g} s is before the reference starts at {restarts[0]:.6g} s")
-        funnel = self.funnel
-
         if not self._checked_period and self._t_previous is not None and t > self._t_previous:
             self._report(self.sample_time_warnings(t - self._t_previous))
-        e, edot = err.e, err.edot
-        rho, rho_dot, rho_ddot = funnel.rho(t)
-        xi, slope, margin, inside = funnel.transform(e, rho)
-        if not inside and p.funnel_recovery == "widen":
+        q_tilde = self.robot.difference(self.posture, q)
+        scalars = self._scalars
+        scalars[_T] = t
+        scalars[_DT] = 0.0 if self._t_previous is None else t - self._t_previous
+        scalars[_FOLLOW] = 0.0 if self.basis._previous is None else 1.0
+        scalars[_SEGMENT] = self._segment
+        scalars[_WIDENINGS] = self.widenings
+        tau = np.empty(self._n)
+        diagnostics = np.empty(self._diagnostics_size)
+        rotation_d = _NO_ROTATION if ref.rotation is None else ref.rotation
+        arguments = (M, Minv, C, nle, J6, J6dot, position, rotation, v, q_tilde, ref.position, ref.velocity,
+                     ref.acceleration, rotation_d, ref.angular_velocity, ref.angular_acceleration, scalars,
+                     self._funnel_rows, self._gains, self._gamma_inv, self._Kv, self._observer_state,
+                     self._tau_previous, self._Z, tau, diagnostics)  # fmt: skip
+        if law.control_step(*arguments) == law.OUTSIDE:
             # Degrade gracefully: restart the funnel around the error instead of pushing on a clamped barrier,
             # and widen ρ∞ for the rest of the run: the barrier's stiffness goes as 1/ρ², so a loop that overshot
             # it gets one it can hold (a sampled loop too slow for its barrier widens until it holds).
+            check_measured_state(q, v, t)
             self.widenings += 1
-            self._rho_inf_scale *= p.widen_factor
-            funnel = self.funnel = dataclasses.replace(self._active_spec(), rho0=None).start(t, e)
-            rho, rho_dot, rho_ddot = funnel.rho(t)
-            xi, slope, _, _ = funnel.transform(e, rho)
-        k1 = p.k1
-        ratio = rho_dot / rho
-        # eq. (28) with −k1 (the printed +k1 drives the error out of the funnel)
-        edot_d = e * ratio - k1 * rho * xi
-        xi_dot = slope * (edot - e * ratio) / rho  # eq. (24)
-        edot_d_dot = edot * ratio + e * (rho_ddot / rho - ratio**2) - k1 * rho_dot * xi - k1 * rho * xi_dot
-        z = edot - edot_d  # eq. (25)
-
-        Mdot = terms.C + terms.C.T
-        dec: Decomposition = self.basis.decompose(terms.M, terms.Minv, Mdot, err.J, err.Jdot, terms.v)
-        Kp = self._kp if self._kp is not None else p.kp_rate * dec.Mx
-
-        dt = 0.0 if self._t_previous is None else t - self._t_previous
-        self.observer.update(dt, terms, dec.Jsharp, z, self._tau_previous)
-        tau_hat = self.observer.estimate
-        task_force_hat = dec.Jsharp.T @ tau_hat  # J#ᵀ τ̂ = Mx J M⁻¹ τ̂
-
-        # Mx (ë_c − b), eq. (26) corrected: −L̇ξ/ρ (not +) and J M⁻¹ τ̂ (not J#ᵀ τ̂) in ë_c.
-        barrier = slope * self.P * xi / rho
-        force = dec.Mx @ (edot_d_dot - err.bias) - (0.5 * dec.Mx_dot + Kp) @ z - barrier + task_force_hat
-
-        # eq. (32) corrected: Mλ λ̇_c = −(Cλ + Kλ) λ − Zᵀ Kv q̃, with Mλ = ZᵀMZ and Cλ = ½ Ṁλ.
-        q_tilde = self.robot.difference(self.posture, q)
-        Klam = self._klam if self._klam is not None else 2.0 * p.null_damping * p.null_frequency * dec.Mlam
-        null_momentum_rate = -(0.5 * dec.Mlam_dot + Klam) @ dec.lam - dec.Z.T @ (self.Kv @ q_tilde)
-        lam_dot_c = dec.Mlam_inv @ null_momentum_rate
-
-        # τ = M q̈_c + C q̇ + g with q̈_c of eq. (17); M J# = Jᵀ Mx.
-        tau = err.J.T @ force + terms.M @ (dec.Z @ (lam_dot_c - dec.Zsharp_dot_v)) + terms.C @ v + terms.g
-
-        saturated = False
-        if self._limits is not None:
-            clipped = np.clip(tau, -self._limits, self._limits)
-            saturated = bool(np.any(clipped != tau))
-            if saturated:
-                # Conditional-integration anti-windup: do not learn from a step whose torque is clipped.
-                self.observer.undo()
-                tau_hat = self.observer.estimate
-                new_task_force_hat = dec.Jsharp.T @ tau_hat
-                tau = tau + err.J.T @ (new_task_force_hat - task_force_hat)
-                task_force_hat = new_task_force_hat
-                clipped = np.clip(tau, -self._limits, self._limits)
-            tau = clipped
+            self._rho_inf_scale *= self.params.widen_factor
+            e = error_of(J6[: self.robot.task_dim], J6dot[: self.robot.task_dim], position, rotation, v, ref).e
+            self._start_funnel(dataclasses.replace(self._active_spec(), rho0=None).start(t, e))
+            scalars[law.WIDENINGS] = self.widenings
+            scalars[law.CLAMP] = 1.0  # the restarted funnel holds the error; never recurse
+            margin = diagnostics[self._layout["margin"][0]]
+            law.control_step(*arguments)
+            scalars[law.CLAMP] = 0.0
+            # the step is reported against the funnel it violated
+            diagnostics[self._layout["margin"][0]] = margin
+            diagnostics[self._layout["inside"][0]] = 0.0
+        if not math.isfinite(diagnostics[self._V_index]):
+            check_measured_state(q, v, t)  # a non-finite measurement makes everything non-finite
+        self.basis._previous = self._Z
         self._t_previous = t
-        self._tau_previous = tau
-        lower, upper = funnel.bounds(rho)
-        V = 0.5 * float(xi @ (self.P * xi)) + 0.5 * float(z @ dec.Mx @ z)
-        V_null = 0.5 * float(dec.lam @ dec.Mlam @ dec.lam) + 0.5 * float(q_tilde @ self.Kv @ q_tilde)
-        diagnostics: dict[str, FloatArray | float] = {
-            "e": e,
-            "rho": rho,
-            "lower": lower,
-            "upper": upper,
-            "xi": xi,
-            "z": z,
-            "lam": dec.lam,
-            "tau_hat": tau_hat,
-            "task_force_hat": task_force_hat,
-            "margin": float(np.min(margin)),
-            "inside": 1.0 if inside else 0.0,
-            "V": V,
-            "V_null": V_null,
-            "sigma_min": dec.sigma_min,
-            "singular": 1.0 if dec.damping > 0 else 0.0,
-            "segment": float(self._segment),
-            "widenings": float(self.widenings),
-            "saturated": 1.0 if saturated else 0.0,
-        }
-        return Command(tau=tau, diagnostics=diagnostics)
+        return Command(tau=tau, diagnostics=Diagnostics(diagnostics, self._layout))
 
 
 @register_controller("ppc", PPCParams)

@@ -11,7 +11,7 @@ It needs no simulator: the same object drives our simulator, another one, or a r
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -20,6 +20,36 @@ import numpy as np
 from .errors import ControllerError, did_you_mean, list_choices
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
+
+
+class Diagnostics(Mapping[str, "FloatArray | float"]):
+    """A step's diagnostics stored as one flat vector with a fixed layout (a read-only mapping).
+
+    A simulator logging many steps copies :attr:`vector` in one operation when the layout is the same object at
+    every step; reading a key gives a view into the vector (a float for a scalar entry).
+
+    Args:
+        vector: The values, flat ``(size,)``; owned by this object.
+        layout: Name → ``(start, size)``; size 0 marks a scalar (one entry). Shared by all steps.
+    """
+
+    __slots__ = ("layout", "vector")
+
+    def __init__(self, vector: FloatArray, layout: Mapping[str, tuple[int, int]]) -> None:
+        self.vector = vector
+        self.layout = layout
+
+    def __getitem__(self, key: str) -> FloatArray | float:
+        start, size = self.layout[key]
+        if size == 0:
+            return float(self.vector[start])
+        return self.vector[start : start + size]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.layout)
+
+    def __len__(self) -> int:
+        return len(self.layout)
 
 
 @dataclass(frozen=True, eq=False)

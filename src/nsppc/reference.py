@@ -6,6 +6,7 @@ A reference is a frozen description; :meth:`plan` binds it to the start time and
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
@@ -182,6 +183,12 @@ class SetpointPlan:
         k = len(spec.points)
         self._restarts = tuple(t0 + i * spec.period for i in range(k))
         self._holds = tuple((s + spec.move_time, s + spec.period) for s in self._restarts)
+        # At rest at set point i (a step profile, or a hold) the sample is constant: built once, shared.
+        zero = np.zeros(spec.points.shape[1])
+        self._at_rest = [
+            RefSample(np.array(goal), zero, zero, None if rotations is None else np.array(rotations[i]))
+            for i, goal in enumerate(spec.points)
+        ]
 
     @property
     def restarts(self) -> tuple[float, ...]:
@@ -200,18 +207,17 @@ class SetpointPlan:
 
     def segment(self, t: float) -> int:
         """Index of the set point being moved to or held at time ``t``."""
-        i = int(np.floor((t - self.t0) / self.spec.period + 1e-12))
+        i = math.floor((t - self.t0) / self.spec.period + 1e-12)
         return min(max(i, 0), len(self.spec.points) - 1)
 
     def sample(self, t: float) -> RefSample:
-        """The desired motion at time ``t`` [s]."""
+        """The desired motion at time ``t`` [s]; at rest the same sample (shared arrays: do not modify them)."""
         spec = self.spec
         i = self.segment(t)
-        goal = spec.points[i]
-        zero = np.zeros_like(goal)
-        rotation = None if self._rotations is None else self._rotations[i]
         if spec.profile == "step" or t - self._restarts[i] >= spec.move_time:
-            return RefSample(goal, zero, zero.copy(), rotation)
+            return self._at_rest[i]
+        goal = spec.points[i]
+        rotation = None if self._rotations is None else self._rotations[i]
         T = spec.move_time
         s, ds, dds = minimum_jerk((t - self._restarts[i]) / T)
         start = self._starts[i]
@@ -261,8 +267,9 @@ class TrajectoryPlan:
     def __init__(self, spec: Trajectory, t0: float, rotation0: FloatArray | None) -> None:
         self.spec = spec
         self._restarts = (t0,)
-        self._rotation0 = rotation0
+        self._rotation0 = None if rotation0 is None else np.ascontiguousarray(rotation0, dtype=float)
         self._end = None if spec.duration is None else t0 + spec.duration
+        self._shape: tuple[int, ...] | None = None
 
     @property
     def restarts(self) -> tuple[float, ...]:
@@ -280,11 +287,30 @@ class TrajectoryPlan:
         return self._end
 
     def sample(self, t: float) -> RefSample:
-        """The desired motion at time ``t`` [s]."""
-        x, xd, xdd = (np.asarray(a, dtype=float) for a in self.spec.position(t))
+        """The desired motion at time ``t`` [s].
+
+        Raises:
+            ControllerError: The trajectory's functions return arrays of the wrong shapes (positions of one
+                shape, a ``(3, 3)`` rotation, ``(3,)`` angular velocity and acceleration) or shapes that change.
+        """
+        x, xd, xdd = (np.ascontiguousarray(a, dtype=float) for a in self.spec.position(t))
+        if x.ndim != 1 or xd.shape != x.shape or xdd.shape != x.shape:
+            raise ControllerError(
+                f"trajectory position at t={t:.6g} s must return three arrays of one shape (d,), got "
+                f"{x.shape}, {xd.shape}, {xdd.shape}"
+            )
+        if self._shape is None:
+            self._shape = x.shape
+        elif x.shape != self._shape:
+            raise ControllerError(f"trajectory position changed shape from {self._shape} to {x.shape} at t={t:.6g} s")
         if self._rotation0 is None:
             return RefSample(x, xd, xdd)
         if self.spec.orientation is None:
             return RefSample(x, xd, xdd, self._rotation0)
-        R, w, wd = (np.asarray(a, dtype=float) for a in self.spec.orientation(t))
+        R, w, wd = (np.ascontiguousarray(a, dtype=float) for a in self.spec.orientation(t))
+        if R.shape != (3, 3) or w.shape != (3,) or wd.shape != (3,):
+            raise ControllerError(
+                f"trajectory orientation at t={t:.6g} s must return (3, 3), (3,), (3,) arrays, got "
+                f"{R.shape}, {w.shape}, {wd.shape}"
+            )
         return RefSample(x, xd, xdd, R, w, wd)

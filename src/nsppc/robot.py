@@ -20,7 +20,10 @@ from .urdf_check import validate_urdf
 
 TaskName = Literal["xy", "xyz", "pose"]
 TASKS: tuple[str, ...] = get_args(TaskName)
+#: The task's rows of the frame's 6 × nv Jacobian (linear rows first): always the first ``task_dim`` rows.
 _TASK_ROWS: dict[str, tuple[int, ...]] = {"xy": (0, 1), "xyz": (0, 1, 2), "pose": (0, 1, 2, 3, 4, 5)}
+#: ``(M, Minv, C, nle, g, J6, J6dot, position, rotation)`` of :meth:`Robot.pinocchio_terms`.
+PinocchioTerms = tuple[Any, Any, Any, Any, Any, Any, Any, Any, Any]
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
@@ -293,6 +296,11 @@ class Robot:
         return int(self.model.nv)
 
     @property
+    def position_rows(self) -> int:
+        """How many task rows are positions (2 for ``xy``, else 3) [-]."""
+        return int(np.sum(self._rows < 3))
+
+    @property
     def task_dim(self) -> int:
         """Dimension m of the task (2, 3 or 6)."""
         return len(self._rows)
@@ -400,12 +408,42 @@ class Robot:
 
     # ------------------------------------------------------------------ dynamics terms
 
-    def terms(self, q: FloatArray, v: FloatArray) -> Terms:
-        """All dynamics and task terms of the state ``(q, v)``.
+    def pinocchio_terms(self, q: FloatArray, v: FloatArray) -> PinocchioTerms:
+        """The Pinocchio passes of one state, with as few copies as possible (the control step's input).
 
-        Four Pinocchio passes: ``computeAllTerms`` (M, nle, g, joint Jacobians and their time variation),
-        ``computeCoriolisMatrix`` (``getCoriolisMatrix`` after ``computeAllTerms`` is not the Coriolis matrix),
-        ``computeMinverse(q)`` and the end-effector frame's placement.
+        ``computeAllTerms`` (M, nle, g, joint Jacobians and their time variation), ``computeCoriolisMatrix``
+        (``getCoriolisMatrix`` after ``computeAllTerms`` is not the Coriolis matrix), ``computeMinverse(q)`` and
+        the end-effector frame's placement, Jacobian and Jacobian time variation (world-aligned).
+
+        Args:
+            q: Configuration ``(nq,)``.
+            v: Velocity ``(nv,)``.
+
+        Returns:
+            ``(M, Minv, C, nle, g, J6, J6dot, position, rotation)``: ``M``, ``nle`` (``C q̇ + g``) and ``g`` are
+            views into the robot's ``Data``, overwritten by the next call; ``J6`` and ``J6dot`` are the frame's
+            6 × nv Jacobian (linear rows first) and its time variation. All are full, symmetric where they should
+            be (checked in ``tests/test_robot.py``).
+        """
+        model, data, fid = self.model, self.data, self.frame_id
+        pin.computeAllTerms(model, data, q, v)
+        C = pin.computeCoriolisMatrix(model, data, q, v)
+        Minv = pin.computeMinverse(model, data, q)
+        placement = pin.updateFramePlacement(model, data, fid)
+        return (
+            data.M,
+            Minv,
+            C,
+            data.nle,
+            data.g,
+            pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED),
+            pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED),
+            placement.translation,
+            placement.rotation,
+        )
+
+    def terms(self, q: FloatArray, v: FloatArray) -> Terms:
+        """All dynamics and task terms of the state ``(q, v)`` (:meth:`pinocchio_terms`, copied).
 
         Args:
             q: Configuration ``(nq,)``.
@@ -414,33 +452,26 @@ class Robot:
         Returns:
             The terms, as independent arrays.
         """
-        model, data, fid = self.model, self.data, self.frame_id
-        pin.computeAllTerms(model, data, q, v)
-        M = np.array(data.M)
-        g = np.array(data.g)
-        C = np.array(pin.computeCoriolisMatrix(model, data, q, v))
-        Minv = np.array(pin.computeMinverse(model, data, q))
-        Minv = 0.5 * (Minv + Minv.T)
-        pin.updateFramePlacement(model, data, fid)
-        rows = self._rows
-        J = np.array(pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[rows])
-        Jdot = np.array(pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[rows])
-        placement = data.oMf[fid]
-        position = np.array(placement.translation)
+        M, Minv, C, _, g, J6, J6dot, position, rotation = self.pinocchio_terms(q, v)
+        m = self.task_dim
+        J = np.array(J6[:m])
+        Jdot = np.array(J6dot[:m])
+        v_array = np.array(v, dtype=float)
+        position = np.array(position)
         return Terms(
             q=np.array(q, dtype=float),
-            v=np.array(v, dtype=float),
-            M=M,
-            Minv=Minv,
-            C=C,
-            g=g,
+            v=v_array,
+            M=np.array(M),
+            Minv=np.array(Minv),
+            C=np.array(C),
+            g=np.array(g),
             J=J,
             Jdot=Jdot,
-            Jdot_v=Jdot @ v,
-            x=position[rows[rows < 3]],
-            xdot=J @ v,
+            Jdot_v=Jdot @ v_array,
+            x=position[: self.position_rows],
+            xdot=J @ v_array,
             position=position,
-            rotation=np.array(placement.rotation),
+            rotation=np.array(rotation),
         )
 
     def __repr__(self) -> str:

@@ -26,7 +26,7 @@ import pinocchio as pin
 
 from .disturbances import BoundDisturbances, Disturbance, bind_disturbances
 from .errors import SimulationDiverged, SimulationError
-from .protocol import Controller
+from .protocol import Controller, Diagnostics
 from .robot import Robot
 from .simlog import MetaValue, SimLog
 
@@ -40,6 +40,8 @@ INTEGRATORS: tuple[str, ...] = get_args(IntegratorName)
 _RATIO_TOL = 1e-9
 #: Number of progress reports over a run (at most).
 _PROGRESS_REPORTS = 100
+#: Keys of the diagnostics store that hold the row table of :class:`Diagnostics` and its layout (not logged).
+_TABLE, _LAYOUT = "\0table", "\0layout"
 
 
 def _positive_time(value: object, name: str) -> float:
@@ -206,8 +208,8 @@ class Simulator:
     def _acceleration(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float) -> FloatArray:
         """Joint acceleration under the applied torque ``tau`` and the disturbances at ``(q, t)``."""
         model, data, bound = self.model, self.data, self.disturbances
-        if not len(bound):
-            return np.array(pin.aba(model, data, q, v, tau))
+        if not bound.active:
+            return pin.aba(model, data, q, v, tau)  # a new array
         if bound.has_forces:
             pin.forwardKinematics(model, data, q)
         tau_joint, fext = bound.terms(data, t)
@@ -265,11 +267,13 @@ class Simulator:
         Returns:
             ``(q, v)`` at ``t + dt`` (new arrays; may be non-finite if the state blows up).
         """
-        self.plant.check_state(q, v)
         tau_array = np.asarray(tau, dtype=float)
+        if np.shape(q) != (self._nq,) or np.shape(v) != (self._nv,):
+            self.plant.check_state(q, v)  # raises with the expected shapes
         if tau_array.shape != (self._nv,):
             raise SimulationError(f"tau must have shape ({self._nv},), got {tau_array.shape}")
-        applied, _ = self.saturate(tau_array)
+        limits = self.torque_limits
+        applied = tau_array if limits is None else np.clip(tau_array, -limits, limits)  # a new array when clipped
         return self._physics(np.asarray(q, dtype=float), np.asarray(v, dtype=float), applied, float(t))
 
     def acceleration(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float = 0.0) -> FloatArray:
@@ -380,7 +384,7 @@ class Simulator:
         log_d = np.empty((steps, nv))
         log_x = np.empty((steps, m))
         log_sat = np.zeros(steps, dtype=bool)
-        diagnostics: dict[str, np.ndarray[Any, Any]] = {}
+        diagnostics: dict[str, Any] = {}  # arrays by key, and the row table of Diagnostics (see _record)
         name = str(getattr(controller, "name", type(controller).__name__))
         meta: dict[str, MetaValue] = {
             "robot": self.plant.name,
@@ -419,7 +423,7 @@ class Simulator:
                 tau_d=cut(log_d),
                 x=cut(log_x),
                 saturated=cut(log_sat),
-                diagnostics={key: cut(value) for key, value in diagnostics.items()},
+                diagnostics={key: cut(value) for key, value in diagnostics.items() if key not in (_TABLE, _LAYOUT)},
                 meta={**meta, "steps": rows, "diverged": diverged is not None},
                 diverged=diverged,
             )
@@ -497,22 +501,37 @@ class Simulator:
 
     @staticmethod
     def _record(
-        store: dict[str, np.ndarray[Any, Any]],
+        store: dict[str, Any],
         values: Mapping[str, FloatArray | float],
         k: int,
         steps: int,
         t: float,
         controller: str,
     ) -> None:
-        """Copy one step's diagnostics into the preallocated arrays (created at the first step)."""
+        """Copy one step's diagnostics into the preallocated arrays (created at the first step).
+
+        :class:`~nsppc.protocol.Diagnostics` with the first step's layout are copied as one row of a table whose
+        column blocks are the stored arrays; other mappings key by key.
+        """
         if k == 0:
-            for key, value in values.items():
-                array = np.asarray(value)
-                dtype = bool if array.dtype == np.bool_ else float
-                store[key] = np.empty((steps, *array.shape), dtype=dtype)
-        if len(values) != len(store) or any(key not in store for key in values):
-            added = sorted(set(values) - set(store))
-            removed = sorted(set(store) - set(values))
+            if isinstance(values, Diagnostics):
+                table = np.empty((steps, len(values.vector)))
+                store[_TABLE] = table
+                store[_LAYOUT] = values.layout
+                for key, (start, size) in values.layout.items():
+                    store[key] = table[:, start] if size == 0 else table[:, start : start + size]
+            else:
+                for key, value in values.items():
+                    array = np.asarray(value)
+                    dtype = bool if array.dtype == np.bool_ else float
+                    store[key] = np.empty((steps, *array.shape), dtype=dtype)
+        if isinstance(values, Diagnostics) and store.get(_LAYOUT) is values.layout:
+            store[_TABLE][k] = values.vector
+            return
+        keys = [key for key in store if key not in (_TABLE, _LAYOUT)]
+        if len(values) != len(keys) or any(key not in store for key in values):
+            added = sorted(set(values) - set(keys))
+            removed = sorted(set(keys) - set(values))
             raise SimulationError(
                 f"controller {controller} changed its diagnostics keys at t={t:.6g} s "
                 f"(new: {added}, missing: {removed})"

@@ -222,11 +222,20 @@ def run_speed_benchmark(out: Path, repetitions: int = 2000) -> int:
         "repetitions": repetitions,
         "robots": [asdict(t) for t in timings],
         "paper_run": paper,
-        "one_time_costs_s": {"import_nsppc": _import_time(), "compile": 0.0},
-        "note": "no compile step: the control law is NumPy; import time measured in a fresh interpreter",
+        "one_time_costs_s": {"import_nsppc": _import_time(), **_first_step_times()},
+        "note": (
+            "one-time costs in fresh interpreters: first_step_cold_s compiles the control kernels into an empty "
+            "Numba cache; first_step_cached_s loads them from that cache (what a second nsppc run pays)"
+        ),
     }
     atomic_write_bytes(out / "step_timing.json", (json.dumps(record, indent=2) + "\n").encode())
     table = markdown_table(timings, machine)
+    costs = record["one_time_costs_s"]
+    table += (
+        f"\nOne-time costs (fresh interpreter): import nsppc {costs['import_nsppc']:.2f} s; first control step "
+        f"{costs['first_step_cold_s']:.1f} s compiling the kernels into an empty cache, "
+        f"{costs['first_step_cached_s']:.2f} s loading them from the disk cache.\n"
+    )
     table += (
         f"\nPaper scenario (`nsppc run configs/paper_planar_step.yaml`): simulation {paper['simulation_s']:.2f} s, "
         f"metrics {paper['metrics_s']:.2f} s, plots {paper.get('plots_s', 0.0):.2f} s, replay "
@@ -257,3 +266,37 @@ def _import_time() -> float:
     code = "import time; s = time.perf_counter(); import nsppc; print(time.perf_counter() - s)"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     return float(result.stdout.strip())
+
+
+_FIRST_STEP = """
+import time, numpy as np
+from nsppc import PPCController, PPCParams, Robot, Setpoints
+robot = Robot.from_urdf({urdf!r}, "ee", "xy")
+q = robot.solve_ik([0.4, 2.0], [0.5, 1.3, 1.3])
+controller = PPCController(robot, Setpoints(np.array([[0.45, 2.0]])), PPCParams())
+start = time.perf_counter()
+controller.reset(0.0, q, np.zeros(3))
+controller.compute(0.0, q, np.zeros(3))
+print(time.perf_counter() - start)
+"""
+
+
+def _first_step_times() -> dict[str, float]:
+    """Wall time of the first reset and control step in a fresh interpreter, with an empty and a filled cache [s].
+
+    Both runs use one new Numba cache folder (``NUMBA_CACHE_DIR``): the first compiles every kernel of the
+    control step and writes them there, the second loads them.
+    """
+    import subprocess
+    import sys
+
+    code = _FIRST_STEP.format(urdf=str(ROOT / "urdf/planar3/planar3.urdf"))
+    times = []
+    with tempfile.TemporaryDirectory() as cache:
+        environment = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        for _ in range(2):
+            result = subprocess.run(
+                [sys.executable, "-c", code], capture_output=True, text=True, timeout=600, check=True, env=environment
+            )
+            times.append(float(result.stdout.strip().splitlines()[-1]))
+    return {"first_step_cold_s": times[0], "first_step_cached_s": times[1]}

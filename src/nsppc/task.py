@@ -1,4 +1,4 @@
-"""The task error of the end effector and its derivatives, in plain NumPy.
+"""The task error of the end effector and its derivatives, computed by one compiled kernel.
 
 The controller works on the error ``e`` directly, with
 
@@ -23,11 +23,13 @@ from typing import Any
 import numpy as np
 
 from .errors import ControllerError
+from .linalg import kernel
 from .reference import RefSample
 from .robot import Terms
-from .so3 import hat, inv_left_jacobian, inv_left_jacobian_dot, log3
+from .so3 import inv_left_jacobian_dot_kernel, inv_left_jacobian_kernel, log3_kernel
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
+_NO_ROTATION = np.eye(3)
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,6 +51,115 @@ class TaskError:
     bias: FloatArray
 
 
+@kernel
+def error_kernel(
+    J: FloatArray,
+    Jdot: FloatArray,
+    position: FloatArray,
+    rotation: FloatArray,
+    v: FloatArray,
+    x_d: FloatArray,
+    xdot_d: FloatArray,
+    xddot_d: FloatArray,
+    R_d: FloatArray,
+    w_d: FloatArray,
+    wdot_d: FloatArray,
+    e: FloatArray,
+    edot: FloatArray,
+    Je: FloatArray,
+    Jedot: FloatArray,
+    bias: FloatArray,
+) -> None:
+    """The task error into ``e``, ``edot``, ``Je``, ``Jedot``, ``bias`` (see the module docstring).
+
+    Args:
+        J: Task Jacobian ``(m, n)``: ``k`` linear rows, then 3 angular rows for the pose task (``m = k + 3``).
+        Jdot: Its time derivative ``(m, n)``.
+        position: End-effector position ``(3,)`` [m].
+        rotation: End-effector orientation ``(3, 3)`` (read only for the pose task).
+        v: Joint velocity ``(n,)``.
+        x_d: Desired position rows ``(k,)`` [m].
+        xdot_d: Their velocity [m/s].
+        xddot_d: Their acceleration [m/s²].
+        R_d: Desired orientation ``(3, 3)`` (pose task).
+        w_d: Desired angular velocity ``(3,)`` [rad/s].
+        wdot_d: Desired angular acceleration ``(3,)`` [rad/s²].
+        e: Out: the error ``(m,)``.
+        edot: Out: its time derivative ``(m,)``.
+        Je: Out: the error Jacobian ``(m, n)``.
+        Jedot: Out: its time derivative ``(m, n)``.
+        bias: Out: ``b`` ``(m,)``.
+    """
+    m, n = J.shape
+    k = x_d.shape[0]
+    for i in range(m):
+        jv = 0.0
+        jdv = 0.0
+        for j in range(n):
+            jv += J[i, j] * v[j]
+            jdv += Jdot[i, j] * v[j]
+        edot[i] = jv
+        bias[i] = jdv
+    for i in range(k):
+        e[i] = position[i] - x_d[i]
+        edot[i] -= xdot_d[i]
+        bias[i] -= xddot_d[i]
+        for j in range(n):
+            Je[i, j] = J[i, j]
+            Jedot[i, j] = Jdot[i, j]
+    if m == k:
+        return
+    R_e = np.zeros((3, 3))
+    for a in range(3):
+        for b in range(3):
+            for c in range(3):
+                R_e[a, b] += rotation[a, c] * R_d[b, c]
+    phi = log3_kernel(R_e)
+    Rw = np.zeros(3)  # R_e ω_d
+    Rwdot = np.zeros(3)  # R_e ω̇_d
+    for a in range(3):
+        for b in range(3):
+            Rw[a] += R_e[a, b] * w_d[b]
+            Rwdot[a] += R_e[a, b] * wdot_d[b]
+    w_e = np.empty(3)
+    for a in range(3):
+        w_e[a] = edot[k + a] - Rw[a]  # edot holds J_ω q̇ here
+    A = inv_left_jacobian_kernel(phi)
+    phi_dot = np.zeros(3)
+    for a in range(3):
+        for b in range(3):
+            phi_dot[a] += A[a, b] * w_e[b]
+    A_dot = inv_left_jacobian_dot_kernel(phi, phi_dot)
+    # inner = J̇_ω q̇ − [ω_e] R_e ω_d − R_e ω̇_d
+    inner = np.empty(3)
+    inner[0] = bias[k] - (w_e[1] * Rw[2] - w_e[2] * Rw[1]) - Rwdot[0]
+    inner[1] = bias[k + 1] - (w_e[2] * Rw[0] - w_e[0] * Rw[2]) - Rwdot[1]
+    inner[2] = bias[k + 2] - (w_e[0] * Rw[1] - w_e[1] * Rw[0]) - Rwdot[2]
+    for a in range(3):
+        e[k + a] = phi[a]
+        edot[k + a] = phi_dot[a]
+        s = 0.0
+        for b in range(3):
+            s += A_dot[a, b] * w_e[b] + A[a, b] * inner[b]
+        bias[k + a] = s
+        for j in range(n):
+            s1 = 0.0
+            s2 = 0.0
+            for b in range(3):
+                s1 += A[a, b] * J[k + b, j]
+                s2 += A_dot[a, b] * J[k + b, j] + A[a, b] * Jdot[k + b, j]
+            Je[k + a, j] = s1
+            Jedot[k + a, j] = s2
+
+
+def check_reference(k: int, m: int, ref: RefSample) -> None:
+    """Raise :class:`ControllerError` unless ``ref`` fits a task of ``k`` position rows and dimension ``m``."""
+    if ref.position.shape != (k,):
+        raise ControllerError(f"reference position has shape {ref.position.shape}, the task needs ({k},)")
+    if m != k and ref.rotation is None:
+        raise ControllerError("the pose task needs a reference orientation")
+
+
 def task_error(terms: Terms, ref: RefSample) -> TaskError:
     """The task error of ``terms`` against ``ref``.
 
@@ -62,31 +173,42 @@ def task_error(terms: Terms, ref: RefSample) -> TaskError:
     Raises:
         ControllerError: The reference does not match the task's dimension.
     """
-    k = len(terms.x)
-    if ref.position.shape != (k,):
-        raise ControllerError(f"reference position has shape {ref.position.shape}, the task needs ({k},)")
-    Jp, Jpdot = terms.J[:k], terms.Jdot[:k]
-    e_p = terms.x - ref.position
-    edot_p = terms.xdot[:k] - ref.velocity
-    bias_p = terms.Jdot_v[:k] - ref.acceleration
-    if terms.J.shape[0] == k:
-        return TaskError(e_p, edot_p, Jp, Jpdot, bias_p)
-    if ref.rotation is None:
-        raise ControllerError("the pose task needs a reference orientation")
-    Jw, Jwdot = terms.J[k:], terms.Jdot[k:]
-    R_e = terms.rotation @ ref.rotation.T
-    phi = log3(R_e)
-    w_e = terms.xdot[k:] - R_e @ ref.angular_velocity
-    A = inv_left_jacobian(phi)
-    phi_dot = A @ w_e
-    A_dot = inv_left_jacobian_dot(phi, phi_dot)
-    bias_r = A_dot @ w_e + A @ (
-        terms.Jdot_v[k:] - hat(w_e) @ R_e @ ref.angular_velocity - R_e @ ref.angular_acceleration
+    check_reference(len(terms.x), terms.J.shape[0], ref)
+    return error_of(terms.J, terms.Jdot, terms.position, terms.rotation, terms.v, ref)
+
+
+def error_of(
+    J: FloatArray, Jdot: FloatArray, position: FloatArray, rotation: FloatArray, v: FloatArray, ref: RefSample
+) -> TaskError:
+    """:func:`error_kernel` on new arrays (the reference is assumed checked by :func:`check_reference`).
+
+    Args:
+        J: Task Jacobian ``(m, n)``.
+        Jdot: Its time derivative.
+        position: End-effector position ``(3,)`` [m].
+        rotation: End-effector orientation ``(3, 3)``.
+        v: Joint velocity ``(n,)``.
+        ref: The reference sample.
+    """
+    m, n = J.shape
+    e, edot, bias = np.empty(m), np.empty(m), np.empty(m)
+    Je, Jedot = np.empty((m, n)), np.empty((m, n))
+    error_kernel(
+        J,
+        Jdot,
+        np.asarray(position, dtype=float),
+        np.asarray(rotation, dtype=float),
+        np.asarray(v, dtype=float),
+        np.asarray(ref.position, dtype=float),
+        np.asarray(ref.velocity, dtype=float),
+        np.asarray(ref.acceleration, dtype=float),
+        _NO_ROTATION if ref.rotation is None else np.asarray(ref.rotation, dtype=float),
+        np.asarray(ref.angular_velocity, dtype=float),
+        np.asarray(ref.angular_acceleration, dtype=float),
+        e,
+        edot,
+        Je,
+        Jedot,
+        bias,
     )
-    return TaskError(
-        np.concatenate([e_p, phi]),
-        np.concatenate([edot_p, phi_dot]),
-        np.vstack([Jp, A @ Jw]),
-        np.vstack([Jpdot, A_dot @ Jw + A @ Jwdot]),
-        np.concatenate([bias_p, bias_r]),
-    )
+    return TaskError(e, edot, Je, Jedot, bias)
