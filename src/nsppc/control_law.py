@@ -21,7 +21,16 @@ from typing import Any
 import numpy as np
 
 from .funnel import bounds_kernel, rho_kernel, transform_kernel
-from .linalg import cholesky, cholesky_solve, kernel, smallest_singular_value, spd_inverse, symmetric_eig
+from .linalg import (
+    cholesky,
+    cholesky_solve,
+    kernel,
+    smallest_singular_value,
+    spd_inverse,
+    symmetric_eig,
+    t_times,
+    times,
+)
 from .nullspace import basis_kernel, damping_kernel
 from .observers import estimate_kernel, undo_kernel, update_kernel
 from .task import error_kernel
@@ -59,7 +68,8 @@ def diagnostics_layout(n: int, m: int) -> dict[str, tuple[int, int]]:
 
 def diagnostics_size(n: int, m: int) -> int:
     """Length of the flat diagnostics vector."""
-    return 6 * m + (n - m) + n + m + 9
+    start, size = list(diagnostics_layout(n, m).values())[-1]
+    return start + max(size, 1)
 
 
 @kernel
@@ -74,33 +84,10 @@ def _symmetric_times(C: FloatArray, y: FloatArray, out: FloatArray) -> None:
 
 
 @kernel
-def _times(A: FloatArray, y: FloatArray) -> FloatArray:
-    """``A y`` (new array)."""
-    out = np.zeros(A.shape[0])
-    for i in range(A.shape[0]):
-        s = 0.0
-        for j in range(A.shape[1]):
-            s += A[i, j] * y[j]
-        out[i] = s
-    return out
-
-
-@kernel
-def _t_times(A: FloatArray, y: FloatArray) -> FloatArray:
-    """``Aᵀ y`` (new array)."""
-    out = np.zeros(A.shape[1])
-    for i in range(A.shape[0]):
-        yi = y[i]
-        for j in range(A.shape[1]):
-            out[j] += A[i, j] * yi
-    return out
-
-
-@kernel
 def _null_projected(Minv: FloatArray, Y1: FloatArray, Ls: FloatArray, y: FloatArray) -> FloatArray:
     """``N y = M⁻¹ y − Y₁ S⁻¹ Y₁ᵀ y`` with ``Y₁ = M⁻¹ Q₁`` and ``S = Q₁ᵀ M⁻¹ Q₁ = Ls Lsᵀ``."""
-    out = _times(Minv, y)
-    c = _t_times(Y1, y)
+    out = times(Minv, y)
+    c = t_times(Y1, y)
     cholesky_solve(Ls, c, c)
     for i in range(out.shape[0]):
         for a in range(c.shape[0]):
@@ -247,32 +234,32 @@ def control_step(
 
     # Observer (eq. 31 or the momentum residual), on the torque of the previous step (the last observer row)
     kind = int(scalars[OBSERVER])
-    Mv = _times(M, v)
-    drift = _t_times(C, v)  # Cᵀ q̇ − g = Cᵀ q̇ − (nle − C q̇)
-    Cv = _times(C, v)
+    Mv = times(M, v)
+    drift = t_times(C, v)  # Cᵀ q̇ − g = Cᵀ q̇ − (nle − C q̇)
+    Cv = times(C, v)
     for i in range(n):
         drift[i] -= nle[i] - Cv[i]
     update_kernel(kind, observer, Gamma_inv, scalars[OBSERVER_RATE], dt, Jsharp, z, Mv, drift, tau_previous)
     tau_hat = np.empty(n)
     estimate_kernel(kind, observer, tau_hat)
-    task_force_hat = _t_times(Jsharp, tau_hat)  # J#ᵀ τ̂ = Mx J M⁻¹ τ̂
+    task_force_hat = t_times(Jsharp, tau_hat)  # J#ᵀ τ̂ = Mx J M⁻¹ τ̂
 
     # Task force Mx (ë_c − b), eq. (26) corrected: Mx(ë_d − b) − (½Ṁx + Kp) z − L̇Pξ/ρ + J#ᵀτ̂
     P = gains[:m]
-    Mxz = _times(Mx, z)
-    YMxz = _times(Y, Mxz)
+    Mxz = times(Mx, z)
+    YMxz = times(Y, Mxz)
     Mdot_y = np.empty(n)
     _symmetric_times(C, YMxz, Mdot_y)
-    A_dot_Mxz = _times(Jedot, YMxz)  # Ȧ Mx z with Ȧ = d/dt(J M⁻¹ Jᵀ) = J̇Y + (J̇Y)ᵀ − Yᵀ Ṁ Y, Y = M⁻¹Jᵀ
-    JdtMxz = _t_times(Jedot, Mxz)
-    second = _t_times(Y, JdtMxz)
-    third = _t_times(Y, Mdot_y)
+    A_dot_Mxz = times(Jedot, YMxz)  # Ȧ Mx z with Ȧ = d/dt(J M⁻¹ Jᵀ) = J̇Y + (J̇Y)ᵀ − Yᵀ Ṁ Y, Y = M⁻¹Jᵀ
+    JdtMxz = t_times(Jedot, Mxz)
+    second = t_times(Y, JdtMxz)
+    third = t_times(Y, Mdot_y)
     for a in range(m):
         A_dot_Mxz[a] += second[a] - third[a]
-    minus_Mx_dot_z = _times(Mx, A_dot_Mxz)  # −Ṁx z = Mx Ȧ Mx z
+    minus_Mx_dot_z = times(Mx, A_dot_Mxz)  # −Ṁx z = Mx Ȧ Mx z
     fixed_kp = scalars[FIXED_KP] != 0.0
-    Kp_z = _times(gains[m : m + m * m].reshape((m, m)), z) if fixed_kp else scalars[KP_RATE] * Mxz
-    Mx_target = _times(Mx, target)
+    Kp_z = times(gains[m : m + m * m].reshape((m, m)), z) if fixed_kp else scalars[KP_RATE] * Mxz
+    Mx_target = times(Mx, target)
     force = np.empty(m)
     for a in range(m):
         barrier = slope[a] * P[a] * xi[a] / rho[a]
@@ -280,33 +267,33 @@ def control_step(
 
     # Null space, eq. (32) corrected, in joint space: Z λ̇_c − Z Ż# q̇ = −N y − 2ζω Zλ (module docstring)
     u = _null_projected(Minv, Y1, Ls, Mv)  # Z λ = N M q̇
-    Mu = _times(M, u)
-    Jdu = _times(Jedot, u)
+    Mu = times(M, u)
+    Jdu = times(Jedot, u)
     cholesky_solve(Lg, Jdu, Jdu)
-    Zdot_lam = _t_times(Je, Jdu)  # Ż λ = −J⁺ J̇ Zλ, J⁺ = Jᵀ (J Jᵀ + μ²)⁻¹
+    Zdot_lam = t_times(Je, Jdu)  # Ż λ = −J⁺ J̇ Zλ, J⁺ = Jᵀ (J Jᵀ + μ²)⁻¹
     for i in range(n):
         Zdot_lam[i] = -Zdot_lam[i]
-    JMu = _times(Je, Mu)
+    JMu = times(Je, Mu)
     cholesky_solve(Lg, JMu, JMu)  # J⁺ᵀ M Zλ
-    JMv = _times(Je, Mv)
+    JMv = times(Je, Mv)
     cholesky_solve(Lg, JMv, JMv)  # J⁺ᵀ M q̇
-    w = _times(M, Zdot_lam)  # w = −J̇ᵀ J⁺ᵀ M Zλ + M Ż λ + Ṁ Zλ, so that Ṁλ λ = Zᵀ w
-    Jd_JMu = _t_times(Jedot, JMu)
+    w = times(M, Zdot_lam)  # w = −J̇ᵀ J⁺ᵀ M Zλ + M Ż λ + Ṁ Zλ, so that Ṁλ λ = Zᵀ w
+    Jd_JMu = t_times(Jedot, JMu)
     Mdot_u = np.empty(n)
     _symmetric_times(C, u, Mdot_u)
     for i in range(n):
         w[i] += Mdot_u[i] - Jd_JMu[i]
-    y = _times(Kv, q_tilde)  # y = Kv q̃ − ½ w − J̇ᵀ J⁺ᵀ M q̇ + Ṁ q̇ (+ Z Kλ λ for a fixed Kλ)
-    Jd_JMv = _t_times(Jedot, JMv)
+    y = times(Kv, q_tilde)  # y = Kv q̃ − ½ w − J̇ᵀ J⁺ᵀ M q̇ + Ṁ q̇ (+ Z Kλ λ for a fixed Kλ)
+    Jd_JMv = t_times(Jedot, JMv)
     Mdot_v = np.empty(n)
     _symmetric_times(C, v, Mdot_v)
     for i in range(n):
         y[i] += -0.5 * w[i] - Jd_JMv[i] + Mdot_v[i]
-    lam = _t_times(Z, u)  # λ = Zᵀ Zλ
+    lam = t_times(Z, u)  # λ = Zᵀ Zλ
     limits = gains[m + m * m + r * r : m + m * m + r * r + n]
     if scalars[FIXED_KLAM] != 0.0:
-        Klam_lam = _times(gains[m + m * m : m + m * m + r * r].reshape((r, r)), lam)
-        ZKl = _times(Z, Klam_lam)
+        Klam_lam = times(gains[m + m * m : m + m * m + r * r].reshape((r, r)), lam)
+        ZKl = times(Z, Klam_lam)
         for i in range(n):
             y[i] += ZKl[i]
         null_rate = 0.0
@@ -318,8 +305,8 @@ def control_step(
         null_acceleration[i] = -Ny[i] - null_rate * u[i]
 
     # τ = Jᵀ Mx(ë_c − b) + M (Z λ̇_c − Z Ż# q̇) + C q̇ + g (eqs. 11, 17; M J# = Jᵀ Mx)
-    torque = _times(M, null_acceleration)
-    Jt_force = _t_times(Je, force)
+    torque = times(M, null_acceleration)
+    Jt_force = t_times(Je, force)
     for i in range(n):
         tau[i] = Jt_force[i] + torque[i] + nle[i]
     saturated = False
@@ -330,12 +317,12 @@ def control_step(
         # Conditional-integration anti-windup: do not learn from a step whose torque is clipped.
         undo_kernel(kind, observer)
         estimate_kernel(kind, observer, tau_hat)
-        new_force_hat = _t_times(Jsharp, tau_hat)
+        new_force_hat = t_times(Jsharp, tau_hat)
         correction = np.empty(m)
         for a in range(m):
             correction[a] = new_force_hat[a] - task_force_hat[a]
             task_force_hat[a] = new_force_hat[a]
-        Jt_correction = _t_times(Je, correction)
+        Jt_correction = t_times(Je, correction)
         for i in range(n):
             tau[i] = min(max(tau[i] + Jt_correction[i], -limits[i]), limits[i])
     for i in range(n):
@@ -345,7 +332,7 @@ def control_step(
     V = 0.0
     for a in range(m):
         V += 0.5 * P[a] * xi[a] * xi[a] + 0.5 * z[a] * Mxz[a]
-    Kq = _times(Kv, q_tilde)
+    Kq = times(Kv, q_tilde)
     V_null = 0.0
     for i in range(n):
         V_null += 0.5 * u[i] * Mu[i] + 0.5 * q_tilde[i] * Kq[i]

@@ -4,8 +4,8 @@ The control law works on matrices of a few rows (a task of at most 6 dimensions,
 these sizes NumPy's per-call overhead (about a microsecond per product, more for ``svd`` and ``inv``) dominates the
 arithmetic, so the step is one compiled function made of the loops below; none calls BLAS or LAPACK.
 
-Every function writes into arrays it is handed (``out`` arguments) or returns a scalar, so that the control step
-allocates nothing but its results. All are compiled on first use and cached on disk (``cache=True``).
+Every function writes into arrays it is handed (``out`` arguments) or returns a scalar or a small new
+vector. All are compiled on first use and cached on disk (``cache=True``).
 """
 
 from __future__ import annotations
@@ -27,26 +27,26 @@ _JACOBI_SWEEPS = 60
 
 
 @kernel
-def matvec(A: FloatArray, x: FloatArray, out: FloatArray) -> None:
-    """``out = A x``."""
-    rows, cols = A.shape
-    for i in range(rows):
+def times(A: FloatArray, y: FloatArray) -> FloatArray:
+    """``A y`` (a new array)."""
+    out = np.zeros(A.shape[0])
+    for i in range(A.shape[0]):
         s = 0.0
-        for j in range(cols):
-            s += A[i, j] * x[j]
+        for j in range(A.shape[1]):
+            s += A[i, j] * y[j]
         out[i] = s
+    return out
 
 
 @kernel
-def matvec_t(A: FloatArray, x: FloatArray, out: FloatArray) -> None:
-    """``out = Aᵀ x``."""
-    rows, cols = A.shape
-    for j in range(cols):
-        out[j] = 0.0
-    for i in range(rows):
-        xi = x[i]
-        for j in range(cols):
-            out[j] += A[i, j] * xi
+def t_times(A: FloatArray, y: FloatArray) -> FloatArray:
+    """``Aᵀ y`` (a new array)."""
+    out = np.zeros(A.shape[1])
+    for i in range(A.shape[0]):
+        yi = y[i]
+        for j in range(A.shape[1]):
+            out[j] += A[i, j] * yi
+    return out
 
 
 @kernel
