@@ -41,7 +41,7 @@ def test_householder_qr_gives_the_row_space_and_the_kernel(seed: int, m: int, ex
     n = m + extra
     J = np.random.default_rng(seed).normal(size=(m, n))
     Q, R = np.empty((n, n)), np.empty((m, m))
-    householder_qr(np.ascontiguousarray(J.T), Q, R, np.empty((n, m)))
+    householder_qr(np.ascontiguousarray(J.T), Q, R)
     np.testing.assert_allclose(Q.T @ Q, np.eye(n), atol=1e-12)
     np.testing.assert_allclose(Q[:, :m] @ R, J.T, atol=1e-12)
     np.testing.assert_allclose(J @ Q[:, m:], 0.0, atol=1e-12)
@@ -98,3 +98,34 @@ def test_a_trajectory_of_the_wrong_shape_is_an_error() -> None:
     plan = Trajectory(position).plan(0.0, np.zeros(3), None)
     with pytest.raises(ControllerError, match="three arrays of one shape"):
         plan.sample(0.0)
+
+
+@pytest.mark.parametrize("step", [1e-9, 1e-6, 1e-3, 0.05, 0.3])
+def test_polar_alignment_by_series_and_by_eigenvectors_agree_with_procrustes(step: float) -> None:
+    # Small turns sum h(B Bᵀ) as a power series, large ones use its eigenvectors: both give the Procrustes basis.
+    n, m = 8, 3
+    rng = np.random.default_rng(11)
+    J0 = rng.normal(size=(m, n))
+    J1 = J0 + step * rng.normal(size=(m, n))
+    Z = np.linalg.svd(J0)[2][m:].T.copy()
+    expected = procrustes(J1, Z)
+    assert basis_kernel(J1, Z, True, np.empty((n, n)), np.empty((m, m)))
+    np.testing.assert_allclose(Z, expected, atol=1e-12)
+    np.testing.assert_allclose(Z.T @ Z, np.eye(n - m), atol=1e-14)
+
+
+def test_the_control_step_refuses_a_memory_of_the_wrong_size() -> None:
+    from nsppc import control_law as law
+
+    n, m = 3, 2
+    layout = law.memory_layout(n, m)
+    memory = np.zeros(sum(size for _, size in layout.values()) - 1)
+    memory[law.TASK_DIM] = m
+    placement = np.eye(4)
+    zeros = np.zeros(n)
+    with pytest.raises(ValueError, match="memory does not have the size of memory_layout"):
+        law.control_step(
+            np.eye(n), np.zeros((n, n)), zeros, np.zeros((6, n)), np.zeros((6, n)), placement, zeros, zeros,
+            np.zeros(2), np.zeros(2), np.zeros(2), np.eye(3), np.zeros(3), np.zeros(3), np.zeros((2, n)), memory,
+            0.0, 0.0, False, 0.0,
+        )  # fmt: skip

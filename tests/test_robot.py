@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from conftest import PANDA_READY, PLANAR_URDF
@@ -90,6 +91,25 @@ def test_terms_are_consistent_with_finite_differences(robot_name: str, request: 
                 robot.task_position(robot.integrate(q, step)) - robot.task_position(robot.integrate(q, -step))
             ) / (2 * h)
             np.testing.assert_allclose(column, terms.J[: len(terms.x), j], atol=1e-7)
+
+
+@pytest.mark.parametrize("robot_name", ["planar", "panda_pose"])
+def test_the_control_steps_passes_equal_compute_all_terms(robot_name: str, request: pytest.FixtureRequest) -> None:
+    # pinocchio_terms runs computeCoriolisMatrix, crba and nonLinearEffects instead of computeAllTerms (cheaper):
+    # every term must be the same as after computeAllTerms.
+    robot: Robot = request.getfixturevalue(robot_name)
+    model, data, fid = robot.model, robot.model.createData(), robot.frame_id
+    LWA = pin.LOCAL_WORLD_ALIGNED
+    for q, v in random_states(robot, 5, 2):
+        M, C, nle, J6, J6dot, placement = (np.array(a) for a in robot.pinocchio_terms(q, v))
+        pin.computeAllTerms(model, data, q, v)
+        np.testing.assert_allclose(M, data.M, atol=1e-12)
+        np.testing.assert_allclose(nle, data.nle, atol=1e-12)
+        np.testing.assert_allclose(C, pin.computeCoriolisMatrix(model, data, q, v), atol=1e-12)
+        pin.computeAllTerms(model, data, q, v)
+        np.testing.assert_allclose(J6, pin.getFrameJacobian(model, data, fid, LWA), atol=1e-12)
+        np.testing.assert_allclose(J6dot, pin.getFrameJacobianTimeVariation(model, data, fid, LWA), atol=1e-12)
+        np.testing.assert_allclose(placement, pin.updateFramePlacement(model, data, fid).homogeneous, atol=1e-12)
 
 
 def test_panda_example_locks_the_fingers(panda: Robot) -> None:

@@ -5,13 +5,21 @@ the decomposition, the observer, the torque and the diagnostics. It is the only 
 (``docs/derivation.md`` §12 derives the form used here); :class:`nsppc.ppc.PPCController` owns the state and calls it.
 
 The null space is handled in joint space, without r × r matrices. With ``Q₁`` an orthonormal basis of the row space
-of ``J_e`` (from the QR factorization that also gives ``Z``), the null-space projected inverse inertia is
+of ``J_e`` (from the QR factorization ``J_eᵀ = Q₁ R`` that also gives ``Z``), the null-space projected inverse
+inertia is
 
-    ``N = Z Mλ⁻¹ Zᵀ = M⁻¹ − M⁻¹ Q₁ (Q₁ᵀ M⁻¹ Q₁)⁻¹ Q₁ᵀ M⁻¹``,
+    ``N = Z Mλ⁻¹ Zᵀ = M⁻¹ − Y₁ S⁻¹ Y₁ᵀ``,  ``Y₁ = M⁻¹ Q₁``,  ``S = Q₁ᵀ M⁻¹ Q₁``,
 
 finite at a singular ``J`` (``Q₁`` stays orthonormal), and every r-space product of eq. (32) becomes an n-vector:
 ``Z λ = N M q̇``, ``Z Mλ⁻¹ Zᵀ y = N y``, ``Ṁλ λ = Zᵀ w`` with ``w = −J̇ᵀ J⁺ᵀ M Zλ + M Ż λ + Ṁ Zλ`` and
-``Ż λ = −J⁺ J̇ Zλ``. The cost is O(n² m) instead of O(n² r + n r² + r³).
+``Ż λ = −J⁺ J̇ Zλ``. Since ``M Y₁ = Q₁`` and ``Y₁ᵀ M q̇ = Q₁ᵀ q̇``, no product with ``M⁻¹`` is left in them:
+
+    ``Z λ = q̇ − Y₁ S⁻¹ Q₁ᵀ q̇``,  ``M Z λ = M q̇ − Q₁ S⁻¹ Q₁ᵀ q̇``,  ``M N y = y − Q₁ S⁻¹ Y₁ᵀ y``;
+
+and the task terms follow from the same factors: ``M⁻¹ J_eᵀ = Y₁ R``, ``J M⁻¹ Jᵀ = Rᵀ S R``, ``J Jᵀ = Rᵀ R``. So
+``M`` is only factorized (Cholesky, for the m columns of ``Y₁``), never inverted: no ``computeMinverse``. The cost
+is O(n² m) instead of O(n² r + n r² + r³). All matrices and vectors live in one preallocated ``memory`` vector,
+in rows of width m and n (:func:`memory_layout`): the step allocates nothing but the pose task's rotation terms.
 """
 
 from __future__ import annotations
@@ -28,10 +36,8 @@ from .linalg import (
     smallest_singular_value,
     spd_inverse,
     symmetric_eig,
-    t_times,
-    times,
 )
-from .nullspace import basis_kernel, damping_kernel
+from .nullspace import damping_kernel, null_basis
 from .observers import estimate_kernel, undo_kernel, update_kernel
 from .task import error_kernel
 
@@ -42,10 +48,26 @@ DONE = 0
 #: :func:`control_step` returns: the error left the funnel and the recovery is ``"widen"``; nothing was updated.
 OUTSIDE = 1
 
-# Entries of the ``scalars`` argument of control_step.
-(T, DT, T0, DECAY, DELTA, CLAMP, FOLLOW, K1, KP_RATE, FIXED_KP, NULL_RATE, FIXED_KLAM, THRESHOLD, MAX_DAMPING,
- OBSERVER, OBSERVER_RATE, SEGMENT, WIDENINGS) = range(18)  # fmt: skip
-N_SCALARS = 18
+# Entries of the ``scalars`` block of the memory.
+(T0, DECAY, DELTA, CLAMP, K1, KP_RATE, FIXED_KP, NULL_RATE, FIXED_KLAM, THRESHOLD, MAX_DAMPING, OBSERVER,
+ OBSERVER_RATE, WIDENINGS, TASK_DIM) = range(15)  # fmt: skip
+N_SCALARS = 15
+
+#: The blocks of the memory :func:`control_step` reads and writes, in order (see :func:`memory_layout`).
+MEMORY_BLOCKS: tuple[str, ...] = (
+    "scalars",
+    "P",
+    "limits",
+    "Klam",
+    "tau_previous",
+    "tau",
+    "diagnostics",
+    "narrow",
+    "wide",
+)
+#: Rows of the ``narrow`` block (width m) and of the ``wide`` block (width n) that hold state; the rest is scratch.
+FUNNEL_ROWS, KP_ROW = 0, 3
+GAMMA_ROW = 0  # Γ⁻¹ in wide rows [0, n), Kv in [n, 2n), Zᵀ in [2n, 2n + r)
 
 
 def diagnostics_layout(n: int, m: int) -> dict[str, tuple[int, int]]:
@@ -73,38 +95,83 @@ def diagnostics_size(n: int, m: int) -> int:
 
 
 @kernel
-def _symmetric_times(C: FloatArray, y: FloatArray, out: FloatArray) -> None:
-    """``out = Ṁ y = (C + Cᵀ) y``."""
+def memory_sizes(n: int, m: int) -> tuple[int, int, int, int, int, int, int, int, int]:
+    """Sizes of the blocks of :data:`MEMORY_BLOCKS` for ``n`` joints and a task of dimension ``m``.
+
+    The vectors come first; ``narrow`` (rows of width ``m``: the funnel rows, ``Kp``, then scratch) and ``wide``
+    (rows of width ``n``: ``Γ⁻¹``, ``Kv``, the basis ``Zᵀ``, then scratch) are given in entries.
+    """
+    r = n - m
+    diagnostics = 7 * m + r + n + 9  # diagnostics_layout, checked by memory_layout
+    narrow_rows = 3 + m + 27 + 9 * m + 4 * m + 2
+    wide_rows = 2 * n + r + 7 * m + 4 * n + 19 + 3 * m + 1
+    return (N_SCALARS, m, n, r * r, n, n, diagnostics, narrow_rows * m, wide_rows * n)
+
+
+def memory_layout(n: int, m: int) -> dict[str, tuple[int, int]]:
+    """Where each block of :data:`MEMORY_BLOCKS` lies in the memory vector: name → (start, size)."""
+    sizes = memory_sizes(n, m)
+    if sizes[MEMORY_BLOCKS.index("diagnostics")] != diagnostics_size(n, m):
+        raise RuntimeError("control_law: memory_sizes and diagnostics_layout disagree on the diagnostics")
+    layout, start = {}, 0
+    for name, size in zip(MEMORY_BLOCKS, sizes, strict=True):
+        layout[name] = (start, size)
+        start += size
+    return layout
+
+
+@kernel
+def _rows(A: FloatArray, start: int, count: int) -> tuple[FloatArray, int]:
+    """Rows ``start … start + count − 1`` of ``A`` (a view) and the next free row."""
+    return A[start : start + count], start + count
+
+
+@kernel
+def _row(A: FloatArray, start: int) -> tuple[FloatArray, int]:
+    """Row ``start`` of ``A`` (a view) and the next free row."""
+    return A[start], start + 1
+
+
+@kernel
+def _sym_times(A: FloatArray, y: FloatArray, out: FloatArray) -> None:
+    """``out = A y`` for a symmetric ``A``, read by columns (contiguous for Pinocchio's column-major matrices)."""
     n = y.shape[0]
     for i in range(n):
         s = 0.0
         for j in range(n):
-            s += (C[i, j] + C[j, i]) * y[j]
+            s += A[j, i] * y[j]
         out[i] = s
 
 
 @kernel
-def _null_projected(Minv: FloatArray, Y1: FloatArray, Ls: FloatArray, y: FloatArray) -> FloatArray:
-    """``N y = M⁻¹ y − Y₁ S⁻¹ Y₁ᵀ y`` with ``Y₁ = M⁻¹ Q₁`` and ``S = Q₁ᵀ M⁻¹ Q₁ = Ls Lsᵀ``."""
-    out = times(Minv, y)
-    c = t_times(Y1, y)
-    cholesky_solve(Ls, c, c)
-    for i in range(out.shape[0]):
-        for a in range(c.shape[0]):
-            out[i] -= Y1[i, a] * c[a]
-    return out
+def _rows_times(A: FloatArray, y: FloatArray, out: FloatArray) -> None:
+    """``out = A y`` along the rows of ``A``."""
+    for i in range(A.shape[0]):
+        s = 0.0
+        for j in range(A.shape[1]):
+            s += A[i, j] * y[j]
+        out[i] = s
+
+
+@kernel
+def _rows_t_times(A: FloatArray, y: FloatArray, out: FloatArray) -> None:
+    """``out = Aᵀ y`` along the rows of ``A``."""
+    for j in range(A.shape[1]):
+        out[j] = 0.0
+    for i in range(A.shape[0]):
+        yi = y[i]
+        for j in range(A.shape[1]):
+            out[j] += A[i, j] * yi
 
 
 @kernel
 def control_step(
     M: FloatArray,
-    Minv: FloatArray,
     C: FloatArray,
     nle: FloatArray,
     J6: FloatArray,
     J6dot: FloatArray,
-    position: FloatArray,
-    rotation: FloatArray,
+    placement: FloatArray,
     v: FloatArray,
     q_tilde: FloatArray,
     x_d: FloatArray,
@@ -113,28 +180,22 @@ def control_step(
     R_d: FloatArray,
     w_d: FloatArray,
     wdot_d: FloatArray,
-    scalars: FloatArray,
-    funnel: FloatArray,
-    gains: FloatArray,
-    Gamma_inv: FloatArray,
-    Kv: FloatArray,
     observer: FloatArray,
-    tau_previous: FloatArray,
-    Z: FloatArray,
-    tau: FloatArray,
-    diagnostics: FloatArray,
+    memory: FloatArray,
+    t: float,
+    dt: float,
+    follow: bool,
+    segment: float,
 ) -> int:
-    """One PPC step: the torque into ``tau`` and the diagnostics into ``diagnostics``.
+    """One PPC step: the torque into the ``tau`` block of ``memory`` and the diagnostics into its ``diagnostics``.
 
     Args:
         M: Joint inertia ``(n, n)`` [kg m²].
-        Minv: Its inverse.
         C: The Coriolis matrix (``Ṁ = C + Cᵀ``).
         nle: ``C q̇ + g`` ``(n,)`` [N m].
         J6: The end-effector frame's world-aligned Jacobian ``(6, n)``; the task uses its first m rows.
         J6dot: Its time variation.
-        position: End-effector position ``(3,)`` [m].
-        rotation: End-effector orientation ``(3, 3)``.
+        placement: End-effector pose in the world, homogeneous ``(4, 4)`` [m].
         v: Measured joint velocity ``(n,)`` [rad/s].
         q_tilde: Posture error ``q ⊖ q_d`` ``(n,)`` [rad].
         x_d: Reference position rows ``(k,)`` [m].
@@ -143,40 +204,146 @@ def control_step(
         R_d: Reference orientation ``(3, 3)`` (pose task; anything otherwise).
         w_d: Reference angular velocity ``(3,)`` [rad/s].
         wdot_d: Reference angular acceleration ``(3,)`` [rad/s²].
-        scalars: Time, gains and flags, indexed by :data:`T` … :data:`WIDENINGS`.
-        funnel: Rows ``ρ0``, ``ρ∞``, branch sign of the active funnel ``(3, m)``.
-        gains: ``P`` (m), ``Kp`` (m × m, used if ``FIXED_KP``), ``Klam`` (r × r, used if ``FIXED_KLAM``), torque
-            limits (n; ``inf`` for none), flat.
-        Gamma_inv: ``Γ⁻¹`` of the adaptive observer ``(n, n)``.
-        Kv: The posture stiffness ``(n, n)`` [N m/rad].
         observer: The observer's state rows, advanced in place (see :mod:`nsppc.observers`).
-        tau_previous: The torque applied since the previous step ``(n,)`` [N m]; overwritten with ``tau``.
-        Z: In: the previous null-space basis (read if ``FOLLOW``); out: the new one ``(n, r)``.
-        tau: Out: the torque ``(n,)`` [N m].
-        diagnostics: Out: see :func:`diagnostics_layout`.
+        memory: The blocks of :data:`MEMORY_BLOCKS` (:func:`memory_layout`), in and out:
+
+            * ``scalars``: time, gains and flags, indexed by :data:`T0` … :data:`TASK_DIM` (the task dimension m);
+            * ``P`` (m), ``limits`` (n torque limits, ``inf`` for none), ``Klam`` (r × r row-major, used if
+              ``FIXED_KLAM``);
+            * ``tau_previous``: the torque applied since the previous step ``(n,)`` [N m]; overwritten with ``tau``;
+            * ``tau`` (out): the torque ``(n,)`` [N m]; ``diagnostics`` (out): see :func:`diagnostics_layout`;
+            * ``narrow`` (rows of width m): the funnel rows ``ρ0``, ``ρ∞``, branch sign, then ``Kp`` (m × m, used
+              if ``FIXED_KP``), then scratch;
+            * ``wide`` (rows of width n): ``Γ⁻¹`` of the adaptive observer ``(n, n)``, the posture stiffness ``Kv``
+              ``(n, n)`` [N m/rad], the null-space basis as rows ``Zᵀ`` ``(r, n)`` (in: the previous one, read if
+              ``follow``; out: the new one), then scratch.
+        t: Time of the measurement [s].
+        dt: Time since the previous step [s] (0 at the first).
+        follow: Align the null-space basis to the previous one (else take a fresh one).
+        segment: Index of the current set point (reported in the diagnostics).
 
     Returns:
         :data:`DONE`, or :data:`OUTSIDE` when the error left the funnel and ``CLAMP`` is off (nothing updated).
     """
     n = v.shape[0]
-    m = funnel.shape[1]
+    m = int(memory[TASK_DIM])  # the scalars block comes first
     r = n - m
-    t, dt = scalars[T], scalars[DT]
+    sizes = memory_sizes(n, m)
+    total = 0
+    for size in sizes:
+        total += size
+    if total != memory.shape[0]:
+        raise ValueError("control_step: memory does not have the size of memory_layout")
+    o = 0
+    scalars = memory[o : o + sizes[0]]
+    o += sizes[0]
+    P = memory[o : o + m]
+    o += m
+    limits = memory[o : o + n]
+    o += n
+    Klam = memory[o : o + r * r]  # row-major r × r
+    o += r * r
+    tau_previous = memory[o : o + n]
+    o += n
+    tau = memory[o : o + n]
+    o += n
+    diagnostics = memory[o : o + sizes[6]]
+    o += sizes[6]
+    narrow = memory[o : o + sizes[7]].reshape((sizes[7] // m, m))
+    o += sizes[7]
+    wide = memory[o : o + sizes[8]].reshape((sizes[8] // n, n))
+
+    # Views: state rows, then scratch rows (row slices cost nothing; the counts are those of memory_sizes)
+    funnel, k = _rows(narrow, FUNNEL_ROWS, 3)
+    Kp, k = _rows(narrow, KP_ROW, m)
+    e, k = _row(narrow, k)
+    edot, k = _row(narrow, k)
+    bias, k = _row(narrow, k)
+    rho_row, k = _rows(narrow, k, 1)
+    rho = rho_row[0]
+    rho_dot, k = _row(narrow, k)
+    rho_ddot, k = _row(narrow, k)
+    xi, k = _row(narrow, k)
+    slope, k = _row(narrow, k)
+    margin, k = _row(narrow, k)
+    z, k = _row(narrow, k)
+    target, k = _row(narrow, k)  # ë_d − b, the task acceleration wanted before feedback
+    column, k = _row(narrow, k)
+    Mxz, k = _row(narrow, k)
+    c_v, k = _row(narrow, k)
+    task_force_hat, k = _row(narrow, k)
+    A_dot_Mxz, k = _row(narrow, k)
+    minus_Mx_dot_z, k = _row(narrow, k)
+    Kp_z, k = _row(narrow, k)
+    Mx_target, k = _row(narrow, k)
+    force, k = _row(narrow, k)
+    g_m, k = _row(narrow, k)
+    JMu, k = _row(narrow, k)
+    JMv, k = _row(narrow, k)
+    c_y, k = _row(narrow, k)
+    correction, k = _row(narrow, k)
+    lower, k = _rows(narrow, k, 1)
+    upper, k = _rows(narrow, k, 1)
+    R, k = _rows(narrow, k, m)
+    R_work, k = _rows(narrow, k, m)
+    S, k = _rows(narrow, k, m)  # Q₁ᵀ M⁻¹ Q₁
+    A, k = _rows(narrow, k, m)  # J M⁻¹ Jᵀ (+ damping)
+    G, k = _rows(narrow, k, m)  # J Jᵀ + μ²
+    La, k = _rows(narrow, k, m)
+    Ls, k = _rows(narrow, k, m)
+    Lg, k = _rows(narrow, k, m)
+    Mx, k = _rows(narrow, k, m)
+    basis_narrow, k = _rows(narrow, k, 4 * m + 2)
+    Gamma_inv, k2 = _rows(wide, GAMMA_ROW, n)
+    Kv, k2 = _rows(wide, k2, n)
+    Zt, k2 = _rows(wide, k2, r)
+    Je, k2 = _rows(wide, k2, m)
+    Jedot, k2 = _rows(wide, k2, m)
+    U, k2 = _rows(wide, k2, m)
+    Q1t, k2 = _rows(wide, k2, m)
+    Y1t, k2 = _rows(wide, k2, m)  # rows: M⁻¹ q_a
+    Yt, k2 = _rows(wide, k2, m)  # rows: M⁻¹ J_eᵀ e_a
+    Jst, k2 = _rows(wide, k2, m)  # J#ᵀ
+    L, k2 = _rows(wide, k2, n)  # Cholesky factor of M
+    Mdot, k2 = _rows(wide, k2, n)
+    vectors, k2 = _rows(wide, k2, n)
+    eig_work, k2 = _rows(wide, k2, n)
+    values, k2 = _row(wide, k2)
+    Mv, k2 = _row(wide, k2)
+    s_vec, k2 = _row(wide, k2)
+    u, k2 = _row(wide, k2)  # Z λ
+    Mu, k2 = _row(wide, k2)
+    Mdot_v, k2 = _row(wide, k2)
+    Mdot_u, k2 = _row(wide, k2)
+    Mdot_s, k2 = _row(wide, k2)
+    drift, k2 = _row(wide, k2)
+    tau_hat, k2 = _row(wide, k2)
+    inner, k2 = _row(wide, k2)
+    Zdot_lam, k2 = _row(wide, k2)
+    w_vec, k2 = _row(wide, k2)
+    Jd_JM, k2 = _row(wide, k2)
+    Kq, k2 = _row(wide, k2)
+    y, k2 = _row(wide, k2)
+    Jt_force, k2 = _row(wide, k2)
+    lam_row, k2 = _row(wide, k2)
+    lam = lam_row[:r]
+    Klam_row, k2 = _row(wide, k2)
+    Klam_lam = Klam_row[:r]
+    basis_wide, k2 = _rows(wide, k2, 3 * m + 1)
+    if k > narrow.shape[0] or k2 > wide.shape[0]:
+        raise ValueError("control_step: memory_sizes gives too few scratch rows")
+
     J, Jdot = J6[:m], J6dot[:m]
+    position, rotation = placement[:3, 3], placement[:3, :3]
 
     # Task error (task.error_kernel), funnel (eq. 19) and transformed error (eqs. 22-24)
-    e, edot, bias = np.empty(m), np.empty(m), np.empty(m)
-    Je, Jedot = np.empty((m, n)), np.empty((m, n))
     error_kernel(J, Jdot, position, rotation, v, x_d, xdot_d, xddot_d, R_d, w_d, wdot_d, e, edot, Je, Jedot, bias)
-    rho, rho_dot, rho_ddot = np.empty(m), np.empty(m), np.empty(m)
     rho_kernel(t, scalars[T0], funnel[0], funnel[1], scalars[DECAY], rho, rho_dot, rho_ddot)
-    xi, slope, margin = np.empty(m), np.empty(m), np.empty(m)
     inside = transform_kernel(e, rho, funnel[2], scalars[DELTA], xi, slope, margin)
     if not inside and scalars[CLAMP] == 0.0:
         diagnostics[7 * m + r + n] = np.min(margin)  # the "margin" entry: how far outside, for the caller
         return OUTSIDE
     k1 = scalars[K1]
-    z, target = np.empty(m), np.empty(m)  # target: ë_d − b, the task acceleration wanted before feedback
     for i in range(m):
         ratio = rho_dot[i] / rho[i]
         edot_d = e[i] * ratio - k1 * rho[i] * xi[i]  # eq. (28) with −k1
@@ -186,129 +353,157 @@ def control_step(
         z[i] = edot[i] - edot_d  # eq. (25)
         target[i] = edot_d_dot - bias[i]
 
-    # Null-space basis (aligned to the previous one) and the decomposition (eqs. 6-10)
-    Q, R = np.empty((n, n)), np.empty((m, m))
-    basis_kernel(Je, Z, scalars[FOLLOW] != 0.0, Q, R)
-    sigma_min = smallest_singular_value(R, np.empty((m, m)))
+    # Null-space basis (aligned to the previous one): J_eᵀ = Q₁ R, so J_e = Rᵀ Q₁ᵀ (nullspace.null_basis)
+    null_basis(Je, Zt, follow, U, R, Q1t, basis_wide, basis_narrow)
+    sigma_min = smallest_singular_value(R, R_work)
     mu2 = damping_kernel(sigma_min, scalars[THRESHOLD], scalars[MAX_DAMPING])
-    Y = np.zeros((n, m))  # M⁻¹ J_eᵀ
-    Y1 = np.zeros((n, m))  # M⁻¹ Q₁
-    for i in range(n):
-        for a in range(m):
-            s, s1 = 0.0, 0.0
-            for j in range(n):
-                s += Minv[i, j] * Je[a, j]
-                s1 += Minv[i, j] * Q[j, a]
-            Y[i, a], Y1[i, a] = s, s1
-    A = np.zeros((m, m))  # J M⁻¹ Jᵀ (+ damping), S = Q₁ᵀ M⁻¹ Q₁, G = J Jᵀ + μ²
-    S = np.zeros((m, m))
-    G = np.zeros((m, m))
+
+    # The decomposition (eqs. 6-10) from M = L Lᵀ: Y₁ = M⁻¹Q₁, Y = M⁻¹J_eᵀ = Y₁R, S = Q₁ᵀM⁻¹Q₁, J M⁻¹Jᵀ = RᵀSR
+    cholesky(M, L)
     for a in range(m):
-        for b in range(m):
-            sa, ss, sg = 0.0, 0.0, 0.0
-            for j in range(n):
-                sa += Je[a, j] * Y[j, b]
-                ss += Q[j, a] * Y1[j, b]
-                sg += Je[a, j] * Je[b, j]
-            A[a, b], S[a, b], G[a, b] = sa, ss, sg
+        cholesky_solve(L, Q1t[a], Y1t[a])
+    for a in range(m):
+        for i in range(n):
+            Yt[a, i] = 0.0
+        for b in range(a + 1):
+            rba = R[b, a]
+            for i in range(n):
+                Yt[a, i] += rba * Y1t[b, i]
+    for a in range(m):
+        for b in range(a + 1):
+            s = 0.0
+            for i in range(n):
+                s += Y1t[a, i] * Q1t[b, i]
+            S[a, b] = s
+            S[b, a] = s
+    for a in range(m):
+        for b in range(a + 1):
+            sa, sg = 0.0, 0.0
+            for c in range(b + 1):  # R is upper triangular: (RᵀSR)_ab = Σ_cd R_ca S_cd R_db
+                sg += R[c, a] * R[c, b]
+            for c in range(a + 1):
+                for d in range(b + 1):
+                    sa += R[c, a] * S[c, d] * R[d, b]
+            A[a, b], A[b, a], G[a, b], G[b, a] = sa, sa, sg, sg
     if mu2 > 0.0:
-        # ‖M⁻¹‖₂ scales the damping to the inertia, as in nullspace.NullSpaceBasis.decompose
-        values, vectors, work = np.empty(n), np.empty((n, n)), np.empty((n, n))
-        symmetric_eig(Minv, values, vectors, work)
+        # ‖M⁻¹‖₂ = 1/λ_min(M) scales the damping to the inertia, as in nullspace.NullSpaceBasis.decompose
+        symmetric_eig(M, values, vectors, eig_work)
         for a in range(m):
-            A[a, a] += mu2 * np.max(values)
+            A[a, a] += mu2 / np.min(values)
             G[a, a] += mu2
-    La, Ls, Lg = np.zeros((m, m)), np.zeros((m, m)), np.zeros((m, m))
     cholesky(A, La)
     cholesky(S, Ls)
     cholesky(G, Lg)
-    Mx = np.empty((m, m))
-    spd_inverse(La, Mx, np.empty(m))
-    Jsharp = np.zeros((n, m))  # J# = M⁻¹ Jᵀ Mx (eq. 9)
-    for i in range(n):
+    spd_inverse(La, Mx, column)
+    for a in range(m):
+        for i in range(n):
+            Jst[a, i] = 0.0
         for b in range(m):
-            s = 0.0
-            for a in range(m):
-                s += Y[i, a] * Mx[a, b]
-            Jsharp[i, b] = s
+            mab = Mx[a, b]
+            for i in range(n):
+                Jst[a, i] += mab * Yt[b, i]
+
+    # Ṁ = C + Cᵀ, and the velocities it multiplies: q̇, s = M⁻¹Jᵀ Mx z and Zλ = N M q̇ = q̇ − Y₁ S⁻¹ Q₁ᵀ q̇
+    _sym_times(M, v, Mv)
+    _rows_times(Mx, z, Mxz)
+    _rows_t_times(Yt, Mxz, s_vec)
+    _rows_times(Q1t, v, c_v)
+    cholesky_solve(Ls, c_v, c_v)
+    for i in range(n):
+        u[i] = v[i]
+        Mu[i] = Mv[i]
+    for a in range(m):
+        ca = c_v[a]
+        for i in range(n):
+            u[i] -= Y1t[a, i] * ca
+            Mu[i] -= Q1t[a, i] * ca
+    for i in range(n):
+        for j in range(n):
+            Mdot[i, j] = C[i, j] + C[j, i]
+    for i in range(n):
+        sv, su, ss = 0.0, 0.0, 0.0
+        for j in range(n):
+            mij = Mdot[i, j]
+            sv += mij * v[j]
+            su += mij * u[j]
+            ss += mij * s_vec[j]
+        Mdot_v[i], Mdot_u[i], Mdot_s[i] = sv, su, ss
 
     # Observer (eq. 31 or the momentum residual), on the torque of the previous step (the last observer row)
     kind = int(scalars[OBSERVER])
-    Mv = times(M, v)
-    drift = t_times(C, v)  # Cᵀ q̇ − g = Cᵀ q̇ − (nle − C q̇)
-    Cv = times(C, v)
     for i in range(n):
-        drift[i] -= nle[i] - Cv[i]
-    update_kernel(kind, observer, Gamma_inv, scalars[OBSERVER_RATE], dt, Jsharp, z, Mv, drift, tau_previous)
-    tau_hat = np.empty(n)
+        drift[i] = Mdot_v[i] - nle[i]
+    update_kernel(kind, observer, Gamma_inv, scalars[OBSERVER_RATE], dt, Jst.T, z, Mv, drift, tau_previous)
     estimate_kernel(kind, observer, tau_hat)
-    task_force_hat = t_times(Jsharp, tau_hat)  # J#ᵀ τ̂ = Mx J M⁻¹ τ̂
+    _rows_times(Jst, tau_hat, task_force_hat)  # J#ᵀ τ̂ = Mx J M⁻¹ τ̂
 
     # Task force Mx (ë_c − b), eq. (26) corrected: Mx(ë_d − b) − (½Ṁx + Kp) z − L̇Pξ/ρ + J#ᵀτ̂
-    P = gains[:m]
-    Mxz = times(Mx, z)
-    YMxz = times(Y, Mxz)
-    Mdot_y = np.empty(n)
-    _symmetric_times(C, YMxz, Mdot_y)
-    A_dot_Mxz = times(Jedot, YMxz)  # Ȧ Mx z with Ȧ = d/dt(J M⁻¹ Jᵀ) = J̇Y + (J̇Y)ᵀ − Yᵀ Ṁ Y, Y = M⁻¹Jᵀ
-    JdtMxz = t_times(Jedot, Mxz)
-    second = t_times(Y, JdtMxz)
-    third = t_times(Y, Mdot_y)
+    # Ȧ Mx z = J̇ s + Y (J̇ᵀ Mx z − Ṁ s) with Ȧ = d/dt(J M⁻¹ Jᵀ), Y = M⁻¹Jᵀ, s = Y Mx z; −Ṁx z = Mx Ȧ Mx z
+    _rows_t_times(Jedot, Mxz, inner)
+    for i in range(n):
+        inner[i] -= Mdot_s[i]
     for a in range(m):
-        A_dot_Mxz[a] += second[a] - third[a]
-    minus_Mx_dot_z = times(Mx, A_dot_Mxz)  # −Ṁx z = Mx Ȧ Mx z
+        sj, sy = 0.0, 0.0
+        for i in range(n):
+            sj += Jedot[a, i] * s_vec[i]
+            sy += Yt[a, i] * inner[i]
+        A_dot_Mxz[a] = sj + sy
+    _rows_times(Mx, A_dot_Mxz, minus_Mx_dot_z)
     fixed_kp = scalars[FIXED_KP] != 0.0
-    Kp_z = times(gains[m : m + m * m].reshape((m, m)), z) if fixed_kp else scalars[KP_RATE] * Mxz
-    Mx_target = times(Mx, target)
-    force = np.empty(m)
+    if fixed_kp:
+        _rows_times(Kp, z, Kp_z)
+    else:
+        for a in range(m):
+            Kp_z[a] = scalars[KP_RATE] * Mxz[a]
+    _rows_times(Mx, target, Mx_target)
     for a in range(m):
         barrier = slope[a] * P[a] * xi[a] / rho[a]
         force[a] = Mx_target[a] + 0.5 * minus_Mx_dot_z[a] - Kp_z[a] - barrier + task_force_hat[a]
 
-    # Null space, eq. (32) corrected, in joint space: Z λ̇_c − Z Ż# q̇ = −N y − 2ζω Zλ (module docstring)
-    u = _null_projected(Minv, Y1, Ls, Mv)  # Z λ = N M q̇
-    Mu = times(M, u)
-    Jdu = times(Jedot, u)
-    cholesky_solve(Lg, Jdu, Jdu)
-    Zdot_lam = t_times(Je, Jdu)  # Ż λ = −J⁺ J̇ Zλ, J⁺ = Jᵀ (J Jᵀ + μ²)⁻¹
+    # Null space, eq. (32) corrected, in joint space (module docstring): with N = Z Mλ⁻¹ Zᵀ,
+    # M (Z λ̇_c − Z Ż# q̇) = −M N y − 2ζω M Zλ, and M N y = y − Q₁ S⁻¹ Y₁ᵀ y (as M Y₁ = Q₁).
+    _rows_times(Jedot, u, g_m)
+    cholesky_solve(Lg, g_m, g_m)
+    _rows_t_times(Je, g_m, Zdot_lam)
     for i in range(n):
         Zdot_lam[i] = -Zdot_lam[i]
-    JMu = times(Je, Mu)
+    _rows_times(Je, Mu, JMu)
     cholesky_solve(Lg, JMu, JMu)  # J⁺ᵀ M Zλ
-    JMv = times(Je, Mv)
+    _rows_times(Je, Mv, JMv)
     cholesky_solve(Lg, JMv, JMv)  # J⁺ᵀ M q̇
-    w = times(M, Zdot_lam)  # w = −J̇ᵀ J⁺ᵀ M Zλ + M Ż λ + Ṁ Zλ, so that Ṁλ λ = Zᵀ w
-    Jd_JMu = t_times(Jedot, JMu)
-    Mdot_u = np.empty(n)
-    _symmetric_times(C, u, Mdot_u)
+    _sym_times(M, Zdot_lam, w_vec)
+    _rows_t_times(Jedot, JMu, Jd_JM)
     for i in range(n):
-        w[i] += Mdot_u[i] - Jd_JMu[i]
-    y = times(Kv, q_tilde)  # y = Kv q̃ − ½ w − J̇ᵀ J⁺ᵀ M q̇ + Ṁ q̇ (+ Z Kλ λ for a fixed Kλ)
-    Jd_JMv = t_times(Jedot, JMv)
-    Mdot_v = np.empty(n)
-    _symmetric_times(C, v, Mdot_v)
+        w_vec[i] += Mdot_u[i] - Jd_JM[i]
+    _rows_times(Kv, q_tilde, Kq)
+    _rows_t_times(Jedot, JMv, Jd_JM)
     for i in range(n):
-        y[i] += -0.5 * w[i] - Jd_JMv[i] + Mdot_v[i]
-    lam = t_times(Z, u)  # λ = Zᵀ Zλ
-    limits = gains[m + m * m + r * r : m + m * m + r * r + n]
+        y[i] = Kq[i] - 0.5 * w_vec[i] - Jd_JM[i] + Mdot_v[i]
+    _rows_times(Zt, u, lam)
     if scalars[FIXED_KLAM] != 0.0:
-        Klam_lam = times(gains[m + m * m : m + m * m + r * r].reshape((r, r)), lam)
-        ZKl = times(Z, Klam_lam)
-        for i in range(n):
-            y[i] += ZKl[i]
+        for c in range(r):
+            s = 0.0
+            for d in range(r):
+                s += Klam[c * r + d] * lam[d]
+            Klam_lam[c] = s
+        for c in range(r):
+            kc = Klam_lam[c]
+            for i in range(n):
+                y[i] += Zt[c, i] * kc
         null_rate = 0.0
     else:
         null_rate = scalars[NULL_RATE]  # Kλ = 2ζω Mλ: Z Mλ⁻¹ Kλ λ = 2ζω Zλ
-    Ny = _null_projected(Minv, Y1, Ls, y)
-    null_acceleration = np.empty(n)
-    for i in range(n):
-        null_acceleration[i] = -Ny[i] - null_rate * u[i]
+    _rows_times(Y1t, y, c_y)
+    cholesky_solve(Ls, c_y, c_y)
 
     # τ = Jᵀ Mx(ë_c − b) + M (Z λ̇_c − Z Ż# q̇) + C q̇ + g (eqs. 11, 17; M J# = Jᵀ Mx)
-    torque = times(M, null_acceleration)
-    Jt_force = t_times(Je, force)
+    _rows_t_times(Je, force, Jt_force)
     for i in range(n):
-        tau[i] = Jt_force[i] + torque[i] + nle[i]
+        tau[i] = Jt_force[i] - y[i] - null_rate * Mu[i] + nle[i]
+    for a in range(m):
+        ca = c_y[a]
+        for i in range(n):
+            tau[i] += Q1t[a, i] * ca
     saturated = False
     for i in range(n):
         if tau[i] > limits[i] or tau[i] < -limits[i]:
@@ -317,14 +512,14 @@ def control_step(
         # Conditional-integration anti-windup: do not learn from a step whose torque is clipped.
         undo_kernel(kind, observer)
         estimate_kernel(kind, observer, tau_hat)
-        new_force_hat = t_times(Jsharp, tau_hat)
-        correction = np.empty(m)
+        _rows_times(Jst, tau_hat, correction)
         for a in range(m):
-            correction[a] = new_force_hat[a] - task_force_hat[a]
-            task_force_hat[a] = new_force_hat[a]
-        Jt_correction = t_times(Je, correction)
+            new_force_hat = correction[a]
+            correction[a] = new_force_hat - task_force_hat[a]
+            task_force_hat[a] = new_force_hat
+        _rows_t_times(Je, correction, Jt_force)
         for i in range(n):
-            tau[i] = min(max(tau[i] + Jt_correction[i], -limits[i]), limits[i])
+            tau[i] = min(max(tau[i] + Jt_force[i], -limits[i]), limits[i])
     for i in range(n):
         tau_previous[i] = tau[i]
 
@@ -332,12 +527,10 @@ def control_step(
     V = 0.0
     for a in range(m):
         V += 0.5 * P[a] * xi[a] * xi[a] + 0.5 * z[a] * Mxz[a]
-    Kq = times(Kv, q_tilde)
     V_null = 0.0
     for i in range(n):
         V_null += 0.5 * u[i] * Mu[i] + 0.5 * q_tilde[i] * Kq[i]
-    lower, upper = np.empty((1, m)), np.empty((1, m))
-    bounds_kernel(funnel[2], scalars[DELTA], rho.reshape((1, m)), lower, upper)
+    bounds_kernel(funnel[2], scalars[DELTA], rho_row, lower, upper)
     for a in range(m):
         diagnostics[a] = e[a]
         diagnostics[m + a] = rho[a]
@@ -364,7 +557,7 @@ def control_step(
     diagnostics[o + 3] = V_null
     diagnostics[o + 4] = sigma_min
     diagnostics[o + 5] = 1.0 if mu2 > 0.0 else 0.0
-    diagnostics[o + 6] = scalars[SEGMENT]
+    diagnostics[o + 6] = segment
     diagnostics[o + 7] = scalars[WIDENINGS]
     diagnostics[o + 8] = 1.0 if saturated else 0.0
     return DONE

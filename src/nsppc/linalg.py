@@ -18,8 +18,10 @@ import numpy as np
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
-#: Numba's ``njit`` as used throughout the package: cached on disk, no Python objects inside.
-kernel = numba.njit(cache=True, nogil=True)
+#: Numba's ``njit`` as used throughout the package: cached on disk, no Python objects inside. The fast-math flags
+#: allow reassociating sums (so that dot products vectorise) and fused multiply-adds; they do not assume finite
+#: values (``inf`` and ``NaN`` keep their meaning: torque limits are ``inf`` when absent, NaN must propagate).
+kernel = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
 
 #: Off-diagonal size, relative to the diagonal, below which a Jacobi rotation is skipped.
 _JACOBI_TOLERANCE = 1e-15
@@ -77,7 +79,10 @@ def cholesky(A: FloatArray, L: FloatArray) -> bool:
 
 @kernel
 def cholesky_solve(L: FloatArray, b: FloatArray, out: FloatArray) -> None:
-    """``out = (L Lᵀ)⁻¹ b`` for a lower Cholesky factor ``L`` (``out`` may be ``b``)."""
+    """``out = (L Lᵀ)⁻¹ b`` for a lower Cholesky factor ``L`` (``out`` may be ``b``).
+
+    Both substitutions run along the rows of ``L`` (contiguous for a C-ordered factor).
+    """
     n = L.shape[0]
     for i in range(n):
         s = b[i]
@@ -85,10 +90,10 @@ def cholesky_solve(L: FloatArray, b: FloatArray, out: FloatArray) -> None:
             s -= L[i, k] * out[k]
         out[i] = s / L[i, i]
     for i in range(n - 1, -1, -1):
-        s = out[i]
-        for k in range(i + 1, n):
-            s -= L[k, i] * out[k]
-        out[i] = s / L[i, i]
+        x = out[i] / L[i, i]
+        out[i] = x
+        for k in range(i):
+            out[k] -= L[i, k] * x
 
 
 @kernel
@@ -107,54 +112,81 @@ def spd_inverse(L: FloatArray, out: FloatArray, column: FloatArray) -> None:
 
 
 @kernel
-def householder_qr(A: FloatArray, Q: FloatArray, R: FloatArray, work: FloatArray) -> None:
+def householder(At: FloatArray, U: FloatArray, R: FloatArray) -> None:
+    """Householder QR ``A = Q [R; 0]`` of a tall ``A`` (n × m, n >= m), handed transposed and overwritten.
+
+    ``Q = H_0 H_1 … H_(m−1)`` with ``H_k = I − 2 u_k u_kᵀ``; the unit vectors ``u_k`` are the rows of ``U``
+    (m × n, zero before entry ``k``), applied by :func:`apply_q`. ``R`` (m × m) is upper triangular. The rows of
+    ``At`` are the columns of ``A`` (so every loop runs along contiguous rows); a zero column gives no reflection
+    and ``R[k, k] = 0``.
+    """
+    m, n = At.shape
+    for k in range(m):
+        norm = 0.0
+        for i in range(k, n):
+            norm += At[k, i] * At[k, i]
+        norm = math.sqrt(norm)
+        for i in range(n):
+            U[k, i] = 0.0
+        if norm == 0.0:
+            R[k, k] = 0.0
+        else:
+            alpha = -norm if At[k, k] >= 0.0 else norm
+            uu = 0.0
+            for i in range(k, n):
+                U[k, i] = At[k, i]
+            U[k, k] -= alpha
+            for i in range(k, n):
+                uu += U[k, i] * U[k, i]
+            scale = 1.0 / math.sqrt(uu)
+            for i in range(k, n):
+                U[k, i] *= scale
+            R[k, k] = alpha
+            for j in range(k + 1, m):
+                s = 0.0
+                for i in range(k, n):
+                    s += U[k, i] * At[j, i]
+                s *= 2.0
+                for i in range(k, n):
+                    At[j, i] -= s * U[k, i]
+        for j in range(k + 1, m):
+            R[k, j] = At[j, k]
+        for j in range(k):
+            R[k, j] = 0.0
+
+
+@kernel
+def apply_q(U: FloatArray, x: FloatArray) -> None:
+    """``x ← Q x = H_0 H_1 … H_(m−1) x`` for the reflectors of :func:`householder`, in place."""
+    m, n = U.shape
+    for k in range(m - 1, -1, -1):
+        s = 0.0
+        for i in range(k, n):
+            s += U[k, i] * x[i]
+        s *= 2.0
+        for i in range(k, n):
+            x[i] -= s * U[k, i]
+
+
+@kernel
+def householder_qr(A: FloatArray, Q: FloatArray, R: FloatArray) -> None:
     """Full QR factorization ``A = Q [R; 0]`` of a tall matrix ``A`` (n × m, n >= m) by Householder reflections.
 
     ``Q`` (n × n) is orthogonal: its first ``m`` columns span the columns of ``A`` when ``A`` has full rank, and its
     last ``n − m`` columns are orthogonal to every column of ``A`` whatever its rank. ``R`` is ``m × m``, upper
-    triangular. ``work`` is scratch of shape ``(n, m)``.
+    triangular.
     """
     n, m = A.shape
-    for i in range(n):
-        for j in range(m):
-            work[i, j] = A[i, j]
-    for i in range(n):
-        for j in range(n):
-            Q[i, j] = 1.0 if i == j else 0.0
-    for k in range(m):
-        norm = 0.0
-        for i in range(k, n):
-            norm += work[i, k] * work[i, k]
-        norm = math.sqrt(norm)
-        if norm == 0.0:
-            continue  # a zero column: no reflection, R[k, k] = 0
-        alpha = -norm if work[k, k] >= 0.0 else norm
-        # Householder vector u = x − alpha e_k stored in work[k:, k]; H = I − 2 u uᵀ / (uᵀu)
-        work[k, k] -= alpha
-        uu = 0.0
-        for i in range(k, n):
-            uu += work[i, k] * work[i, k]
-        for j in range(k + 1, m):
-            s = 0.0
-            for i in range(k, n):
-                s += work[i, k] * work[i, j]
-            s *= 2.0 / uu
-            for i in range(k, n):
-                work[i, j] -= s * work[i, k]
-        # Q ← Q H (accumulate the reflections on the right)
-        for r in range(n):
-            s = 0.0
-            for i in range(k, n):
-                s += Q[r, i] * work[i, k]
-            s *= 2.0 / uu
-            for i in range(k, n):
-                Q[r, i] -= s * work[i, k]
-        work[k, k] = alpha
-        for i in range(k + 1, n):
-            work[i, k] = 0.0
-    for i in range(m):
-        for j in range(m):
-            R[i, j] = work[i, j] if j >= i else 0.0
+    At = np.ascontiguousarray(A.T)
+    U = np.empty((m, n))
+    householder(At, U, R)
+    column = np.empty(n)
+    for j in range(n):
+        for i in range(n):
+            column[i] = 1.0 if i == j else 0.0
+        apply_q(U, column)
+        for i in range(n):
+            Q[i, j] = column[i]
 
 
 @kernel

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from .linalg import householder_qr, kernel, smallest_singular_value, symmetric_eig
+from .linalg import apply_q, householder, kernel, smallest_singular_value, symmetric_eig
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
@@ -103,103 +103,185 @@ class Decomposition:
 #: ``J``) for which the previous basis is followed; beyond it the basis has turned by more than ~89.9° in one step
 #: (a jump, not a motion) and a fresh basis is taken.
 _FOLLOW_LIMIT = 1.0 - 1e-6
+#: ``‖B Bᵀ‖∞`` below which ``H = h(B Bᵀ)`` is summed as a power series (at most 16 terms reach rounding), not
+#: from an eigendecomposition; a turn of 0.1 rad per step is far beyond any control period's.
+_SERIES_LIMIT = 1e-2
 
 
 @kernel
-def _polar_align(Q: FloatArray, m: int, Z: FloatArray) -> bool:
-    """Replace the orthonormal ``Z`` (n × r) by the polar factor of its projection onto ``span(Q[:, m:])``.
+def _polar_align(Q1t: FloatArray, Zt: FloatArray, wide: FloatArray, narrow: FloatArray) -> bool:
+    """Replace the orthonormal basis ``Zt`` (r × n, rows) by the polar factor of its projection off ``Q1t``'s rows.
 
-    ``Q`` is orthogonal (n × n); its first ``m`` columns span the complement. Returns ``False`` (``Z`` unchanged)
-    when the projection has lost rank, see :data:`_FOLLOW_LIMIT`.
+    ``Q1t`` (m × n) has orthonormal rows spanning the complement of the new null space. Returns ``False``
+    (``Zt`` unchanged) when the projection has lost rank, see :data:`_FOLLOW_LIMIT`. With ``W = Z − Q₁B`` and
+    ``W Bᵀ = Z Bᵀ − Q₁ B Bᵀ``, the update is ``Z ← Z + (W Bᵀ H − Q₁) B``: three n × m × r products.
+    ``wide`` is scratch of ``2m`` rows of width ``n``, ``narrow`` of ``4m + 2`` rows of width ``m``.
     """
-    n, r = Z.shape
-    B = np.zeros((m, r))
-    for a in range(m):
+    r, n = Zt.shape
+    m = Q1t.shape[0]
+    B = wide[0:m, 0:r]
+    Pt = wide[m : 2 * m]
+    G = narrow[0:m]
+    V = narrow[m : 2 * m]
+    eig_work = narrow[2 * m : 3 * m]
+    H = narrow[3 * m : 4 * m]
+    x = narrow[4 * m]
+    h = narrow[4 * m + 1]
+    for a in range(m):  # B = Q₁ᵀ Z
         for c in range(r):
             s = 0.0
             for i in range(n):
-                s += Q[i, a] * Z[i, c]
+                s += Q1t[a, i] * Zt[c, i]
             B[a, c] = s
-    G = np.zeros((m, m))
     for a in range(m):
         for b in range(m):
             s = 0.0
             for c in range(r):
                 s += B[a, c] * B[b, c]
             G[a, b] = s
-    x, V, work = np.empty(m), np.empty((m, m)), np.empty((m, m))
-    symmetric_eig(G, x, V, work)
+    size = 0.0  # ‖G‖∞ >= its largest eigenvalue
     for a in range(m):
-        if x[a] > _FOLLOW_LIMIT:
-            return False
-    h = np.empty(m)
-    for a in range(m):
-        xa = max(x[a], 0.0)
-        # ((1 − x)^(−1/2) − 1)/x, by its series where the division loses digits
-        h[a] = 0.5 + 0.375 * xa + 0.3125 * xa * xa if xa < 1e-4 else (1.0 / math.sqrt(1.0 - xa) - 1.0) / xa
-    HB = np.zeros((m, r))  # H B with H = V diag(h) Vᵀ
-    VtB = np.zeros((m, r))
-    for a in range(m):
-        for c in range(r):
-            s = 0.0
-            for b in range(m):
-                s += V[b, a] * B[b, c]
-            VtB[a, c] = s * h[a]
-    for a in range(m):
-        for c in range(r):
-            s = 0.0
-            for b in range(m):
-                s += V[a, b] * VtB[b, c]
-            HB[a, c] = s
-    W = np.empty((n, r))
-    for i in range(n):
-        for c in range(r):
-            s = Z[i, c]
-            for a in range(m):
-                s -= Q[i, a] * B[a, c]
-            W[i, c] = s
-    WBt = np.zeros((n, m))
-    for i in range(n):
+        row = 0.0
+        for b in range(m):
+            row += abs(G[a, b])
+        size = max(size, row)
+    if size < _SERIES_LIMIT:
+        # The usual case (a small turn per step): H = h(G) by its power series, h(x) = Σ c_(k+1) x^k with
+        # c_j = C(2j, j)/4^j, to as many terms as rounding needs; no eigenproblem.
+        terms = 1
+        while size**terms > 1e-17 and terms < 16:
+            terms += 1
+        coefficient = 0.5
+        for j in range(1, terms):
+            coefficient *= (2.0 * j + 1.0) / (2.0 * j + 2.0)  # c_(terms)
         for a in range(m):
-            s = 0.0
-            for c in range(r):
-                s += W[i, c] * B[a, c]
-            WBt[i, a] = s
-    for i in range(n):
-        for c in range(r):
-            s = W[i, c]
+            for b in range(m):
+                H[a, b] = coefficient if a == b else 0.0
+        for j in range(terms - 1, 0, -1):  # Horner: H ← H G + c_j I
+            coefficient *= (2.0 * j + 2.0) / (2.0 * j + 1.0)
             for a in range(m):
-                s += WBt[i, a] * HB[a, c]
-            Z[i, c] = s
+                for b in range(m):
+                    s = 0.0
+                    for c in range(m):
+                        s += H[a, c] * G[c, b]
+                    V[a, b] = s
+            for a in range(m):
+                for b in range(m):
+                    H[a, b] = V[a, b] + (coefficient if a == b else 0.0)
+    else:
+        symmetric_eig(G, x, V, eig_work)
+        for a in range(m):
+            if x[a] > _FOLLOW_LIMIT:
+                return False
+        for a in range(m):
+            xa = max(x[a], 0.0)
+            # ((1 − x)^(−1/2) − 1)/x, by its series where the division loses digits
+            h[a] = 0.5 + 0.375 * xa + 0.3125 * xa * xa if xa < 1e-4 else (1.0 / math.sqrt(1.0 - xa) - 1.0) / xa
+        for a in range(m):  # H = V diag(h) Vᵀ
+            for b in range(m):
+                s = 0.0
+                for c in range(m):
+                    s += V[a, c] * h[c] * V[b, c]
+                H[a, b] = s
+    for a in range(m):  # Pᵀ = (W Bᵀ)ᵀ = B Zᵀ − G Q₁ᵀ
+        for i in range(n):
+            Pt[a, i] = 0.0
+        for c in range(r):
+            bac = B[a, c]
+            for i in range(n):
+                Pt[a, i] += bac * Zt[c, i]
+        for b in range(m):
+            gba = G[b, a]
+            for i in range(n):
+                Pt[a, i] -= gba * Q1t[b, i]
+    for i in range(n):  # Pᵀ ← (P H − Q₁)ᵀ, a column at a time (x is free again)
+        for a in range(m):
+            x[a] = Pt[a, i]
+        for a in range(m):
+            s = -Q1t[a, i]
+            for b in range(m):
+                s += x[b] * H[b, a]
+            Pt[a, i] = s
+    for c in range(r):  # Z ← Z + (P H − Q₁) B
+        for a in range(m):
+            bac = B[a, c]
+            for i in range(n):
+                Zt[c, i] += bac * Pt[a, i]
     return True
 
 
 @kernel
-def basis_kernel(J: FloatArray, Z: FloatArray, follow: bool, Q: FloatArray, R: FloatArray) -> bool:
-    """The null-space basis of ``J`` (m × n) into ``Z`` (n × r), aligned to the basis ``Z`` holds if ``follow``.
+def null_basis(
+    J: FloatArray,
+    Zt: FloatArray,
+    follow: bool,
+    U: FloatArray,
+    R: FloatArray,
+    Q1t: FloatArray,
+    wide: FloatArray,
+    narrow: FloatArray,
+) -> bool:
+    """The null-space basis of ``J`` (m × n) into the rows of ``Zt`` (r × n), aligned to the one it holds if ``follow``.
 
     Args:
         J: Task Jacobian ``(m, n)``.
-        Z: In: the previous orthonormal basis (read if ``follow``); out: the new one, ``J Z = 0``, ``ZᵀZ = I``.
-        follow: Align to the previous basis (else any orthonormal basis of ``ker J``).
-        Q: Out: the orthogonal factor of ``Jᵀ = Q [R; 0]`` ``(n, n)``; ``Q[:, :m]`` spans the complement of ``Z``.
-        R: Out: the triangular factor ``(m, m)``; its singular values are those of ``J``.
+        Zt: In: the previous orthonormal basis as rows ``Zᵀ`` (read if ``follow``); out: the new one,
+            ``J Z = 0``, ``ZᵀZ = I``.
+        follow: Align to the previous basis (else the basis ``Q[:, m:]`` of the QR factorization).
+        U: Out: the Householder reflectors of ``Jᵀ = Q [R; 0]`` ``(m, n)`` (see :func:`nsppc.linalg.householder`).
+        R: Out: the triangular factor ``(m, m)``; its singular values are those of ``J``, and ``J = Rᵀ Q₁ᵀ``.
+        Q1t: Out: ``Q₁ᵀ`` ``(m, n)``, orthonormal rows spanning the row space of ``J`` (the complement of ``Z``).
+        wide: Scratch of ``3m + 1`` rows of width ``n`` (C-ordered).
+        narrow: Scratch of ``4m + 2`` rows of width ``m``.
 
     Returns:
         Whether the new basis follows the previous one (``False`` at the first call or after a jump).
     """
     m, n = J.shape
-    Jt = np.empty((n, m))
-    for i in range(n):
-        for a in range(m):
-            Jt[i, a] = J[a, i]
-    householder_qr(Jt, Q, R, np.empty((n, m)))
-    if follow and _polar_align(Q, m, Z):
+    At = wide[0:m]
+    column = wide[m]
+    for a in range(m):
+        for i in range(n):
+            At[a, i] = J[a, i]
+    householder(At, U, R)
+    for a in range(m):
+        for i in range(n):
+            column[i] = 1.0 if i == a else 0.0
+        apply_q(U, column)
+        for i in range(n):
+            Q1t[a, i] = column[i]
+    if follow and _polar_align(Q1t, Zt, wide[m + 1 :], narrow):
         return True
+    for c in range(n - m):
+        row = Zt[c]
+        for i in range(n):
+            row[i] = 1.0 if i == m + c else 0.0
+        apply_q(U, row)
+    return False
+
+
+@kernel
+def basis_kernel(J: FloatArray, Z: FloatArray, follow: bool, Q: FloatArray, R: FloatArray) -> bool:
+    """:func:`null_basis` on a basis ``Z`` (n × r, columns), with the full orthogonal factor ``Q`` (allocates).
+
+    ``Q`` (n × n) is the orthogonal factor of ``Jᵀ = Q [R; 0]``; ``Q[:, :m]`` spans the complement of ``Z``.
+    Returns whether the new basis follows the previous one.
+    """
+    m, n = J.shape
+    U, Q1t = np.empty((m, n)), np.empty((m, n))
+    Zt = np.ascontiguousarray(Z.T)
+    follows = null_basis(J, Zt, follow, U, R, Q1t, np.empty((3 * m + 1, n)), np.empty((4 * m + 2, m)))
     for i in range(n):
         for c in range(n - m):
-            Z[i, c] = Q[i, m + c]
-    return False
+            Z[i, c] = Zt[c, i]
+    column = np.empty(n)
+    for j in range(n):
+        for i in range(n):
+            column[i] = 1.0 if i == j else 0.0
+        apply_q(U, column)
+        for i in range(n):
+            Q[i, j] = column[i]
+    return follows
 
 
 def align_basis(Z: FloatArray, Z_previous: FloatArray | None) -> FloatArray:

@@ -33,7 +33,7 @@ from .funnel import Funnel, FunnelSpec
 from .nullspace import NullSpaceBasis, SingularityDamping
 from .observers import OBSERVERS, AdaptiveObserver, DisturbanceObserver, MomentumObserver, NoObserver
 from .protocol import Command, Diagnostics, check_measured_state, register_controller
-from .reference import Plan, Reference
+from .reference import Plan, Reference, RefSample
 from .robot import Robot
 from .task import check_reference, error_of
 
@@ -43,7 +43,6 @@ FUNNEL_RECOVERIES: tuple[str, ...] = ("widen", "clamp")
 SAMPLE_TIME_LIMIT = 0.15
 Gain = float | tuple[float, ...] | tuple[tuple[float, ...], ...]
 _NO_ROTATION = np.eye(3)
-_T, _DT, _FOLLOW, _SEGMENT, _WIDENINGS = law.T, law.DT, law.FOLLOW, law.SEGMENT, law.WIDENINGS
 
 
 def gain_matrix(value: Gain | FloatArray, size: int, name: str) -> FloatArray:
@@ -250,7 +249,6 @@ class PPCController:
         self._next_restart = 0
         self._segment = -1
         self._t_previous: float | None = None
-        self._tau_previous = np.zeros(n)
         self._limits = None if p.torque_limits is None else np.asarray(p.torque_limits, dtype=float)
         if self._limits is not None and self._limits.shape != (n,):
             raise ControllerError(f"torque_limits must have {n} entries (one per joint), got {self._limits.size}")
@@ -363,26 +361,36 @@ class PPCController:
         self._next_restart = 0
         self._segment = -1
         self._t_previous = None
-        self._tau_previous = np.zeros(self.robot.nv)
         self.widenings = 0
         self._rho_inf_scale = 1.0
         self._prepare_kernel()
 
     def _prepare_kernel(self) -> None:
-        """The arrays :func:`nsppc.control_law.control_step` reads, built once per reset."""
+        """The memory :func:`nsppc.control_law.control_step` reads and writes, built once per reset.
+
+        The attributes below are views into its blocks (:func:`nsppc.control_law.memory_layout`).
+        """
         p = self.params
         n, m = self.robot.nv, self.robot.task_dim
         r = n - m
-        limits = np.full(n, np.inf) if self._limits is None else self._limits
-        self._gains = np.concatenate(
-            [
-                self.P,
-                (np.zeros((m, m)) if self._kp is None else self._kp).ravel(),
-                (np.zeros((r, r)) if self._klam is None else self._klam).ravel(),
-                limits,
-            ]
-        ).astype(np.float64)
-        scalars = np.zeros(law.N_SCALARS)
+        layout = law.memory_layout(n, m)
+        memory = np.zeros(sum(size for _, size in layout.values()))
+
+        def block(name: str, *shape: int) -> FloatArray:
+            start, size = layout[name]
+            return memory[start : start + size].reshape(shape or (size,))
+
+        narrow = block("narrow", layout["narrow"][1] // m, m)
+        wide = block("wide", layout["wide"][1] // n, n)
+        block("P")[:] = self.P
+        if self._kp is not None:
+            narrow[law.KP_ROW : law.KP_ROW + m] = self._kp
+        if self._klam is not None:
+            block("Klam")[:] = self._klam.ravel()
+        block("limits")[:] = np.inf if self._limits is None else self._limits
+        wide[law.GAMMA_ROW : law.GAMMA_ROW + n] = self.observer.gain_matrix
+        wide[n : 2 * n] = self.Kv
+        scalars = block("scalars")
         scalars[law.DECAY] = self.funnel_spec.decay
         scalars[law.DELTA] = self.funnel_spec.delta
         scalars[law.CLAMP] = 1.0 if p.funnel_recovery == "clamp" else 0.0
@@ -395,16 +403,18 @@ class PPCController:
         scalars[law.MAX_DAMPING] = p.singularity.max_damping
         scalars[law.OBSERVER] = self.observer.kind
         scalars[law.OBSERVER_RATE] = self.observer.rate
+        scalars[law.TASK_DIM] = m
+        self._memory = memory
         self._scalars = scalars
-        self._funnel_rows = np.zeros((3, m))
-        self._Kv = np.ascontiguousarray(self.Kv, dtype=np.float64)
-        self._Z = np.zeros((n, r))
+        self._funnel_rows = narrow[law.FUNNEL_ROWS : law.FUNNEL_ROWS + 3]
+        self._Z = wide[2 * n : 2 * n + r].T  # the kernel keeps the basis as rows
+        self._tau = block("tau")
+        self._diagnostics = block("diagnostics")
         self._layout = law.diagnostics_layout(n, m)
-        self._diagnostics_size = law.diagnostics_size(n, m)
         self._position_rows = self.robot.position_rows
-        self._n = n
+        self._margin_index = self._layout["margin"][0]
+        self._inside_index = self._layout["inside"][0]
         self._V_index = self._layout["V"][0]
-        self._gamma_inv = self.observer.gain_matrix
         self._observer_state = self.observer.state
 
     def _start_funnel(self, funnel: Funnel) -> None:
@@ -424,7 +434,7 @@ class PPCController:
             raise ControllerError("PPCController.compute called before reset")
         if not math.isfinite(t):
             raise ControllerError(f"measured time is not finite: {t}")
-        M, Minv, C, nle, _, J6, J6dot, position, rotation = self.robot.pinocchio_terms(q, v)
+        M, C, nle, J6, J6dot, placement = self.robot.pinocchio_terms(q, v)
         ref = self.plan.sample(t)
         restarts = self.plan.restarts
         if self._next_restart < len(restarts) and t >= restarts[self._next_restart] - 1e-9:
@@ -433,26 +443,18 @@ class PPCController:
                 self._next_restart += 1
             check_measured_state(q, v, t)
             check_reference(self._position_rows, self.robot.task_dim, ref)
-            e = error_of(J6[: self.robot.task_dim], J6dot[: self.robot.task_dim], position, rotation, v, ref).e
-            self._start_funnel(self._active_spec().start(t, e))  # eq. (19) restarts at each new set point
+            self._start_funnel(self._active_spec().start(t, self._error(J6, J6dot, placement, v, ref)))  # eq. (19)
         if self.funnel is None:
             raise ControllerError(f"compute at t={t:.6g} s is before the reference starts at {restarts[0]:.6g} s")
-        if not self._checked_period and self._t_previous is not None and t > self._t_previous:
-            self._report(self.sample_time_warnings(t - self._t_previous))
-        q_tilde = self.robot.difference(self.posture, q)
-        scalars = self._scalars
-        scalars[_T] = t
-        scalars[_DT] = 0.0 if self._t_previous is None else t - self._t_previous
-        scalars[_FOLLOW] = 0.0 if self.basis._previous is None else 1.0
-        scalars[_SEGMENT] = self._segment
-        scalars[_WIDENINGS] = self.widenings
-        tau = np.empty(self._n)
-        diagnostics = np.empty(self._diagnostics_size)
+        t_previous = self._t_previous
+        if not self._checked_period and t_previous is not None and t > t_previous:
+            self._report(self.sample_time_warnings(t - t_previous))
         rotation_d = _NO_ROTATION if ref.rotation is None else ref.rotation
-        arguments = (M, Minv, C, nle, J6, J6dot, position, rotation, v, q_tilde, ref.position, ref.velocity,
-                     ref.acceleration, rotation_d, ref.angular_velocity, ref.angular_acceleration, scalars,
-                     self._funnel_rows, self._gains, self._gamma_inv, self._Kv, self._observer_state,
-                     self._tau_previous, self._Z, tau, diagnostics)  # fmt: skip
+        arguments = (M, C, nle, J6, J6dot, placement, v, self.robot.difference(self.posture, q), ref.position,
+                     ref.velocity, ref.acceleration, rotation_d, ref.angular_velocity, ref.angular_acceleration,
+                     self._observer_state, self._memory, t, 0.0 if t_previous is None else t - t_previous,
+                     self.basis._previous is not None, float(self._segment))  # fmt: skip
+        diagnostics = self._diagnostics
         if law.control_step(*arguments) == law.OUTSIDE:
             # Degrade gracefully: restart the funnel around the error instead of pushing on a clamped barrier,
             # and widen ρ∞ for the rest of the run: the barrier's stiffness goes as 1/ρ², so a loop that overshot
@@ -460,21 +462,29 @@ class PPCController:
             check_measured_state(q, v, t)
             self.widenings += 1
             self._rho_inf_scale *= self.params.widen_factor
-            e = error_of(J6[: self.robot.task_dim], J6dot[: self.robot.task_dim], position, rotation, v, ref).e
+            e = self._error(J6, J6dot, placement, v, ref)
             self._start_funnel(dataclasses.replace(self._active_spec(), rho0=None).start(t, e))
+            scalars = self._scalars
             scalars[law.WIDENINGS] = self.widenings
             scalars[law.CLAMP] = 1.0  # the restarted funnel holds the error; never recurse
-            margin = diagnostics[self._layout["margin"][0]]
+            margin = diagnostics[self._margin_index]
             law.control_step(*arguments)
             scalars[law.CLAMP] = 0.0
             # the step is reported against the funnel it violated
-            diagnostics[self._layout["margin"][0]] = margin
-            diagnostics[self._layout["inside"][0]] = 0.0
+            diagnostics[self._margin_index] = margin
+            diagnostics[self._inside_index] = 0.0
         if not math.isfinite(diagnostics[self._V_index]):
             check_measured_state(q, v, t)  # a non-finite measurement makes everything non-finite
         self.basis._previous = self._Z
         self._t_previous = t
-        return Command(tau=tau, diagnostics=Diagnostics(diagnostics, self._layout))
+        return Command(self._tau.copy(), Diagnostics(diagnostics.copy(), self._layout))
+
+    def _error(
+        self, J6: FloatArray, J6dot: FloatArray, placement: FloatArray, v: FloatArray, ref: RefSample
+    ) -> FloatArray:
+        """The task error ``e`` of the Pinocchio terms against a reference sample (where a funnel starts)."""
+        m = self.robot.task_dim
+        return error_of(J6[:m], J6dot[:m], placement[:3, 3], placement[:3, :3], v, ref).e
 
 
 @register_controller("ppc", PPCParams)

@@ -12,8 +12,9 @@ It needs no simulator: the same object drives our simulator, another one, or a r
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -52,9 +53,10 @@ class Diagnostics(Mapping[str, "FloatArray | float"]):
         return len(self.layout)
 
 
-@dataclass(frozen=True, eq=False)
-class Command:
-    """What a controller returns for one measured state.
+class Command(NamedTuple):
+    """What a controller returns for one measured state (an immutable record).
+
+    A named tuple rather than a frozen dataclass: it is built at every control step, and costs half as much.
 
     Attributes:
         tau: Joint torque to apply, shape ``(nv,)`` [N m].
@@ -63,7 +65,7 @@ class Command:
     """
 
     tau: FloatArray
-    diagnostics: Mapping[str, FloatArray | float] = field(default_factory=dict)
+    diagnostics: Mapping[str, FloatArray | float] = MappingProxyType({})
 
 
 @runtime_checkable

@@ -22,8 +22,8 @@ TaskName = Literal["xy", "xyz", "pose"]
 TASKS: tuple[str, ...] = get_args(TaskName)
 #: The task's rows of the frame's 6 × nv Jacobian (linear rows first): always the first ``task_dim`` rows.
 _TASK_ROWS: dict[str, tuple[int, ...]] = {"xy": (0, 1), "xyz": (0, 1, 2), "pose": (0, 1, 2, 3, 4, 5)}
-#: ``(M, Minv, C, nle, g, J6, J6dot, position, rotation)`` of :meth:`Robot.pinocchio_terms`.
-PinocchioTerms = tuple[Any, Any, Any, Any, Any, Any, Any, Any, Any]
+#: ``(M, C, nle, J6, J6dot, placement)`` of :meth:`Robot.pinocchio_terms`.
+PinocchioTerms = tuple[Any, Any, Any, Any, Any, Any]
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
@@ -122,6 +122,7 @@ class Robot:
         self.data = model.createData()
         self.frame_id: int = model.getFrameId(ee_frame)
         self._rows = np.array(_TASK_ROWS[task])
+        self._position_rows = int(np.sum(self._rows < 3))
         if self.task_dim >= model.nv:
             raise RobotModelError(
                 f"task {task!r} has dimension {self.task_dim} but {name} has only {model.nv} joints: "
@@ -298,7 +299,7 @@ class Robot:
     @property
     def position_rows(self) -> int:
         """How many task rows are positions (2 for ``xy``, else 3) [-]."""
-        return int(np.sum(self._rows < 3))
+        return self._position_rows
 
     @property
     def task_dim(self) -> int:
@@ -343,14 +344,15 @@ class Robot:
 
     def ee_pose(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """End-effector position ``(3,)`` [m] and rotation ``(3, 3)`` in the world frame at ``q``."""
-        pin.framesForwardKinematics(self.model, self.data, q)
-        placement = self.data.oMf[self.frame_id]
+        pin.forwardKinematics(self.model, self.data, q)
+        placement = pin.updateFramePlacement(self.model, self.data, self.frame_id)
         return np.array(placement.translation), np.array(placement.rotation)
 
     def task_position(self, q: FloatArray) -> FloatArray:
         """The task position ``x`` at ``q`` (the task rows of the end-effector position) [m]."""
-        position, _ = self.ee_pose(q)
-        return position[self._rows[self._rows < 3]]
+        pin.forwardKinematics(self.model, self.data, q)
+        placement = pin.updateFramePlacement(self.model, self.data, self.frame_id)
+        return np.array(placement.translation[: self._position_rows])
 
     def task_jacobian(self, q: FloatArray) -> FloatArray:
         """The task Jacobian ``J`` at ``q``, world-aligned, shape ``(m, nv)``."""
@@ -411,39 +413,36 @@ class Robot:
     def pinocchio_terms(self, q: FloatArray, v: FloatArray) -> PinocchioTerms:
         """The Pinocchio passes of one state, with as few copies as possible (the control step's input).
 
-        ``computeAllTerms`` (M, nle, g, joint Jacobians and their time variation), ``computeCoriolisMatrix``
-        (``getCoriolisMatrix`` after ``computeAllTerms`` is not the Coriolis matrix), ``computeMinverse(q)`` and
-        the end-effector frame's placement, Jacobian and Jacobian time variation (world-aligned).
+        ``computeCoriolisMatrix`` (which also leaves the joint Jacobians and their time variation in ``Data``),
+        ``crba`` (M), ``nonLinearEffects`` (``C q̇ + g``) and the end-effector frame's placement, Jacobian and
+        Jacobian time variation (world-aligned): 1.3 µs cheaper on the Panda than ``computeAllTerms`` followed by
+        ``computeCoriolisMatrix`` (``getCoriolisMatrix`` after ``computeAllTerms`` is not the Coriolis matrix), with
+        the same results (``tests/test_robot.py``). No inverse of ``M``: the control step factorizes it (a Cholesky
+        factor is cheaper than ``computeMinverse`` and serves every product it needs).
 
         Args:
             q: Configuration ``(nq,)``.
             v: Velocity ``(nv,)``.
 
         Returns:
-            ``(M, Minv, C, nle, g, J6, J6dot, position, rotation)``: ``M``, ``nle`` (``C q̇ + g``) and ``g`` are
-            views into the robot's ``Data``, overwritten by the next call; ``J6`` and ``J6dot`` are the frame's
-            6 × nv Jacobian (linear rows first) and its time variation. All are full, symmetric where they should
-            be (checked in ``tests/test_robot.py``).
+            ``(M, C, nle, J6, J6dot, placement)``: ``M`` and ``nle`` are views into the robot's ``Data``,
+            overwritten by the next call; ``J6`` and ``J6dot`` are the frame's 6 × nv Jacobian (linear rows first)
+            and its time variation; ``placement`` is the frame's 4 × 4 homogeneous pose in the world. All are
+            full, symmetric where they should be (checked in ``tests/test_robot.py``).
         """
         model, data, fid = self.model, self.data, self.frame_id
-        pin.computeAllTerms(model, data, q, v)
         C = pin.computeCoriolisMatrix(model, data, q, v)
-        Minv = pin.computeMinverse(model, data, q)
-        placement = pin.updateFramePlacement(model, data, fid)
         return (
-            data.M,
-            Minv,
+            pin.crba(model, data, q),
             C,
-            data.nle,
-            data.g,
+            pin.nonLinearEffects(model, data, q, v),
             pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED),
             pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED),
-            placement.translation,
-            placement.rotation,
+            pin.updateFramePlacement(model, data, fid).homogeneous,
         )
 
     def terms(self, q: FloatArray, v: FloatArray) -> Terms:
-        """All dynamics and task terms of the state ``(q, v)`` (:meth:`pinocchio_terms`, copied).
+        """All dynamics and task terms of the state ``(q, v)`` (:meth:`pinocchio_terms`, gravity and ``M⁻¹``).
 
         Args:
             q: Configuration ``(nq,)``.
@@ -452,7 +451,11 @@ class Robot:
         Returns:
             The terms, as independent arrays.
         """
-        M, Minv, C, _, g, J6, J6dot, position, rotation = self.pinocchio_terms(q, v)
+        M, C, _, J6, J6dot, placement = self.pinocchio_terms(q, v)
+        M, C, J6, J6dot = np.array(M), np.array(C), np.array(J6), np.array(J6dot)
+        position, rotation = placement[:3, 3], placement[:3, :3]
+        g = np.array(pin.computeGeneralizedGravity(self.model, self.data, q))
+        Minv = np.array(pin.computeMinverse(self.model, self.data, q))
         m = self.task_dim
         J = np.array(J6[:m])
         Jdot = np.array(J6dot[:m])
@@ -461,10 +464,10 @@ class Robot:
         return Terms(
             q=np.array(q, dtype=float),
             v=v_array,
-            M=np.array(M),
-            Minv=np.array(Minv),
-            C=np.array(C),
-            g=np.array(g),
+            M=M,
+            Minv=Minv,
+            C=C,
+            g=g,
             J=J,
             Jdot=Jdot,
             Jdot_v=Jdot @ v_array,
