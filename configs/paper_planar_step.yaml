@@ -31,6 +31,6 @@ disturbances:
   - {type: joint_torque, torque: [-10.0, -20.0, 10.0], during: holds}
 simulation:
   dt: 0.001
-  physics_dt: 0.00025
+  physics_dt: 0.001             # RK4 at the control period: x within 1.8e-6 m of RK4 at 0.25 ms, 3x faster (measured)
   integrator: rk4
   duration: auto

@@ -81,13 +81,15 @@ def test_broken_urdf_through_the_cli(tmp_path: Path, capsys: pytest.CaptureFixtu
 
 def test_interrupted_run_leaves_no_partial_file(tmp_path: Path) -> None:
     out = tmp_path / "out"
+    # 300 simulated seconds take well over the 4 s before the interrupt on any machine (about 10 s here)
+    config = config_file(tmp_path, {"simulation.duration": 300.0})
     process = subprocess.Popen(
-        [sys.executable, "-m", "nsppc", "run", str(ROOT / "configs/paper_planar_step.yaml"), "--out", str(out)],
+        [sys.executable, "-m", "nsppc", "run", str(config), "--out", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
-    time.sleep(4.0)  # imports take about 1 s; the 30 s simulation takes about 10 s
+    time.sleep(4.0)  # imports and the first step take about 1 s
     assert process.poll() is None, process.communicate()
     os.kill(process.pid, signal.SIGINT)
     _, err = process.communicate(timeout=60)

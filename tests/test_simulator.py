@@ -555,3 +555,32 @@ def test_every_arm_simulates_random_torques(arm: tuple[str, Any]) -> None:
     for name in ("q", "v", "tau", "x"):
         assert np.isfinite(getattr(log, name)).all(), name
     assert np.abs(log.q - q0).max() > 1e-3  # it moved
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "euler"])
+def test_vector_space_physics_equals_the_manifold_physics(planar: Robot, integrator: str) -> None:
+    # On an arm of revolute joints pin.integrate is q + dq, and the simulator does the stage arithmetic itself;
+    # forcing the general path (pin.integrate at every stage) must give the same run.
+    disturbances = [JointTorque(np.array([1.0, -2.0, 0.5]), Window(0.1, 0.3, ramp=0.05))]
+    fast = Simulator(planar, dt=0.005, physics_dt=0.0025, integrator=integrator, disturbances=disturbances)
+    general = Simulator(planar, dt=0.005, physics_dt=0.0025, integrator=integrator, disturbances=disturbances)
+    assert fast._vector_space
+    general._vector_space = False
+    q0, v0 = np.array([0.2, -0.4, 0.6]), np.array([1.0, 0.5, -1.0])
+    a = fast.run(zero(3), q0, v0, duration=0.5)
+    b = general.run(zero(3), q0, v0, duration=0.5)
+    np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(a.v, b.v, rtol=0, atol=1e-12)
+
+
+def test_a_continuous_joint_is_not_a_vector_space(tmp_path: Path) -> None:
+    urdf = (Path(__file__).parents[1] / "urdf/planar3/planar3.urdf").read_text()
+    first = urdf.index('type="revolute"')
+    path = tmp_path / "continuous.urdf"
+    path.write_text(urdf[:first] + 'type="continuous"' + urdf[first + len('type="revolute"') :])
+    robot = Robot.from_urdf(path, "ee", "xy", gravity=[0.0, -9.81, 0.0])
+    assert robot.nq == robot.nv + 1
+    simulator = Simulator(robot, dt=0.01)
+    assert not simulator._vector_space
+    log = simulator.run(zero(3), pin.neutral(robot.model), np.array([0.5, 0.0, 0.0]), duration=0.1)
+    assert np.all(np.isfinite(log.q))

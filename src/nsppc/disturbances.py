@@ -161,10 +161,11 @@ class Windows:
     def scale(self, t: float) -> float:
         """The scale in ``[0, 1]`` at time ``t`` [s] (0 if there are no intervals)."""
         best = 0.0
-        for window in self.windows:
-            value = window.scale(t)
-            if value > best:
-                best = value
+        for index, (start, stop) in enumerate(self.intervals):  # only the intervals holding t: every stage asks
+            if start <= t < stop:
+                if self.ramp <= 0.0:
+                    return 1.0
+                best = max(best, self.windows[index].scale(t))
         return best
 
 
@@ -293,19 +294,29 @@ class BoundDisturbances:
         self.active = bool(disturbances)
         self._zero_force = pin.Force.Zero()
         self._joints = sorted({force.joint for force in forces if force.joint > 0})
+        self._joint_torque_time = math.nan  # never equal: nothing kept yet
+        self._joint_torque = np.zeros(nv)
 
     def __len__(self) -> int:
         """Number of disturbances."""
         return len(self.disturbances)
 
     def joint_torque(self, t: float) -> FloatArray:
-        """Sum of the :class:`JointTorque` disturbances at time ``t`` [s], ``(nv,)`` [N m]."""
-        total = np.zeros(self.nv)
+        """Sum of the :class:`JointTorque` disturbances at time ``t`` [s], ``(nv,)`` [N m] (do not modify it).
+
+        The last time's value is kept: a run asks for the same time several times (the log, the first physics
+        stage, the two mid-point stages of RK4).
+        """
+        if t == self._joint_torque_time:
+            return self._joint_torque
+        total = None
         for torque, window in self._torques:
             scale = window.scale(t)
             if scale != 0.0:
-                total += scale * torque
-        return total
+                total = scale * torque if total is None else total + scale * torque
+        self._joint_torque_time = t
+        self._joint_torque = np.zeros(self.nv) if total is None else total
+        return self._joint_torque
 
     def local_wrenches(self, data: pin.Data, t: float) -> FloatArray | None:
         """The point forces as spatial forces in each joint's local frame, ``(njoints, 6)`` (linear, angular).
@@ -383,7 +394,8 @@ class BoundDisturbances:
         """
         tau_d = self.joint_torque(t)
         if not any(force.joint > 0 and force.window.scale(t) != 0.0 for force in self._forces):
-            return tau_d
+            return tau_d.copy()
+        tau_d = tau_d.copy()
         pin.computeJointJacobians(model, data, q)  # also the joint placements oMi
         wrenches = self.local_wrenches(data, t)
         if wrenches is None:  # pragma: no cover - excluded by the check above

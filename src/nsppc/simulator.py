@@ -26,6 +26,7 @@ import pinocchio as pin
 
 from .disturbances import BoundDisturbances, Disturbance, bind_disturbances
 from .errors import SimulationDiverged, SimulationError
+from .linalg import kernel
 from .protocol import Controller, Diagnostics
 from .robot import Robot
 from .simlog import MetaValue, SimLog
@@ -42,6 +43,80 @@ _RATIO_TOL = 1e-9
 _PROGRESS_REPORTS = 100
 #: Keys of the diagnostics store that hold the row table of :class:`Diagnostics` and its layout (not logged).
 _TABLE, _LAYOUT = "\0table", "\0layout"
+
+
+@kernel
+def _saturate_kernel(tau: FloatArray, limits: FloatArray, out: FloatArray) -> int:
+    """Clip ``tau`` to ``±limits`` into ``out``: −1 if ``tau`` is not finite, 1 if an entry was clipped, else 0."""
+    clipped = 0
+    for i in range(tau.shape[0]):
+        value = tau[i]
+        if not math.isfinite(value):
+            return -1
+        if value > limits[i]:
+            value, clipped = limits[i], 1
+        elif value < -limits[i]:
+            value, clipped = -limits[i], 1
+        out[i] = value
+    return clipped
+
+
+@kernel
+def _state_kernel(q: FloatArray, v: FloatArray, max_speed: float) -> int:
+    """0 for a finite state within ``max_speed``; 1 if ``q``, 2 if ``v`` is not finite; 3 if too fast."""
+    for i in range(q.shape[0]):
+        if not math.isfinite(q[i]):
+            return 1
+    fast = False
+    for i in range(v.shape[0]):
+        if not math.isfinite(v[i]):
+            return 2
+        if abs(v[i]) > max_speed:
+            fast = True
+    return 3 if fast else 0
+
+
+@kernel
+def _rk4_stage(
+    q: FloatArray, v: FloatArray, velocity: FloatArray, acceleration: FloatArray, step: float
+) -> tuple[FloatArray, FloatArray]:
+    """An RK4 stage state on a vector space: ``(q + step · velocity, v + step · acceleration)``."""
+    return q + step * velocity, v + step * acceleration
+
+
+@kernel
+def _rk4_combine(
+    q: FloatArray,
+    v: FloatArray,
+    v2: FloatArray,
+    v3: FloatArray,
+    v4: FloatArray,
+    a1: FloatArray,
+    a2: FloatArray,
+    a3: FloatArray,
+    a4: FloatArray,
+    h: float,
+) -> tuple[FloatArray, FloatArray]:
+    """The RK4 step on a vector space from the stage velocities and accelerations (stage 1's velocity is ``v``)."""
+    n = v.shape[0]
+    q_next, v_next = np.empty(q.shape[0]), np.empty(n)
+    for i in range(n):
+        q_next[i] = q[i] + (h / 6.0) * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
+        v_next[i] = v[i] + (h / 6.0) * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
+    return q_next, v_next
+
+
+def _is_vector_space(model: pin.Model) -> bool:
+    """Whether ``pin.integrate(model, q, dq)`` is ``q + dq`` (every joint revolute or prismatic, bounded)."""
+    if model.nq != model.nv:
+        return False
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        q = rng.uniform(-1.0, 1.0, model.nq)
+        dq = rng.uniform(-1.0, 1.0, model.nv)
+        if not np.array_equal(pin.integrate(model, q, dq), q + dq):
+            return False
+    return True
 
 
 def _positive_time(value: object, name: str) -> float:
@@ -138,6 +213,8 @@ class Simulator:
         self.integrator: IntegratorName = integrator
         self.disturbances: BoundDisturbances = bind_disturbances(disturbances, self.plant)
         self.torque_limits, self._limits_name = self._check_limits(torque_limits)
+        self._no_limits = np.full(self.plant.nv, np.inf)
+        self._vector_space = _is_vector_space(self.model)
         try:
             max_speed = float(max_speed)
         except (TypeError, ValueError):
@@ -214,18 +291,35 @@ class Simulator:
             pin.forwardKinematics(model, data, q)
         tau_joint, fext = bound.terms(data, t)
         if fext is None:
-            return np.array(pin.aba(model, data, q, v, tau - tau_joint))
-        return np.array(pin.aba(model, data, q, v, tau - tau_joint, fext))
+            return pin.aba(model, data, q, v, tau - tau_joint)  # a new array
+        return pin.aba(model, data, q, v, tau - tau_joint, fext)
 
     def _physics(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float) -> tuple[FloatArray, FloatArray]:
-        """Integrate one control period under the held torque ``tau`` (no saturation)."""
+        """Integrate one control period under the held torque ``tau`` (no saturation).
+
+        On a configuration space that is a vector space (every joint revolute or prismatic: ``pin.integrate`` is
+        ``q + dq``, checked at construction) the stage arithmetic runs in one compiled call per stage instead of
+        NumPy operations and ``pin.integrate`` calls; the result is the same (``tests/test_simulator.py``).
+        """
         model, h, accel = self.model, self._h, self._acceleration
         if self.integrator == "euler":
             for i in range(self.substeps):
                 v = v + h * accel(q, v, tau, t + i * h)
-                q = pin.integrate(model, q, h * v)
+                q = q + h * v if self._vector_space else pin.integrate(model, q, h * v)
             return q, v
         half = 0.5 * h
+        if self._vector_space:
+            for i in range(self.substeps):
+                ts = t + i * h
+                a1 = accel(q, v, tau, ts)
+                q2, v2 = _rk4_stage(q, v, v, a1, half)
+                a2 = accel(q2, v2, tau, ts + half)
+                q3, v3 = _rk4_stage(q, v, v2, a2, half)
+                a3 = accel(q3, v3, tau, ts + half)
+                q4, v4 = _rk4_stage(q, v, v3, a3, h)
+                a4 = accel(q4, v4, tau, ts + h)
+                q, v = _rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h)
+            return q, v
         for i in range(self.substeps):
             ts = t + i * h
             v1 = v
@@ -255,6 +349,11 @@ class Simulator:
         clipped = np.clip(tau, -limits, limits)
         return clipped, bool(np.any(clipped != tau))
 
+    def _bounds(self) -> FloatArray:
+        """The torque limits with ``inf`` for none (for :func:`_saturate_kernel`)."""
+        limits = self.torque_limits
+        return self._no_limits if limits is None else np.asarray(limits, dtype=float)
+
     def step(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float = 0.0) -> tuple[FloatArray, FloatArray]:
         """Advance the physics by one control period ``dt`` under a constant torque, without a controller.
 
@@ -272,8 +371,9 @@ class Simulator:
             self.plant.check_state(q, v)  # raises with the expected shapes
         if tau_array.shape != (self._nv,):
             raise SimulationError(f"tau must have shape ({self._nv},), got {tau_array.shape}")
-        limits = self.torque_limits
-        applied = tau_array if limits is None else np.clip(tau_array, -limits, limits)  # a new array when clipped
+        applied = np.empty(self._nv)
+        if _saturate_kernel(tau_array, self._bounds(), applied) < 0:
+            applied = np.clip(tau_array, -self._bounds(), self._bounds())  # NaN stays NaN: the state blows up
         return self._physics(np.asarray(q, dtype=float), np.asarray(v, dtype=float), applied, float(t))
 
     def acceleration(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float = 0.0) -> FloatArray:
@@ -308,6 +408,8 @@ class Simulator:
     # ------------------------------------------------------------------ runs
 
     def _divergence(self, q: FloatArray, v: FloatArray, t: float) -> tuple[str, str] | None:
+        if _state_kernel(q, v, self.max_speed) == 0:
+            return None
         if not np.all(np.isfinite(q)):
             return "q", f"q not finite at t={t:.6g} s"
         if not np.all(np.isfinite(v)):
@@ -434,7 +536,7 @@ class Simulator:
         every = max(1, steps // _PROGRESS_REPORTS)
         if progress is not None:
             progress(0.0)
-        bound, limits = self.disturbances, self.torque_limits
+        bound, limits = self.disturbances, self._bounds()
         for k in range(steps):
             t = float(log_t[k])
             if k > 0:  # step 0 uses the measurement the controller was reset with
@@ -445,19 +547,15 @@ class Simulator:
                 raise SimulationError(
                     f"controller {name} returned tau of shape {tau_cmd.shape} at t={t:.6g} s; expected ({nv},)"
                 )
-            if not np.all(np.isfinite(tau_cmd)):
+            tau = log_tau[k]
+            clipped = _saturate_kernel(tau_cmd, limits, tau)
+            if clipped < 0:
                 message = f"tau not finite at t={t:.6g} s (controller {name}: {tau_cmd.tolist()})"
                 raise SimulationDiverged(message, time=t, quantity="tau", log=make_log(k, message))
-            if limits is None:
-                tau, saturated = tau_cmd, False
-            else:
-                tau = np.clip(tau_cmd, -limits, limits)
-                saturated = bool(np.any(tau != tau_cmd))
             log_q[k] = q
             log_v[k] = v
-            log_tau[k] = tau
             log_cmd[k] = tau_cmd
-            log_sat[k] = saturated
+            log_sat[k] = clipped == 1
             log_d[k] = bound.equivalent_torque(self.model, self.data, q, t) if len(bound) else 0.0
             log_x[k] = self.plant.task_position(q)
             self._record(diagnostics, command.diagnostics, k, steps, t, name)
