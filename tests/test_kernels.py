@@ -129,3 +129,20 @@ def test_the_control_step_refuses_a_memory_of_the_wrong_size() -> None:
             np.zeros(2), np.zeros(2), np.zeros(2), np.eye(3), np.zeros(3), np.zeros(3), np.zeros((2, n)), memory,
             0.0, 0.0, False, 0.0,
         )  # fmt: skip
+
+
+def test_a_warm_started_smallest_singular_value_equals_the_cold_one() -> None:
+    from nsppc.linalg import warm_smallest_singular_value
+
+    m = 6
+    rng = np.random.default_rng(3)
+    R0, R1 = np.triu(rng.normal(size=(m, m))), np.triu(rng.normal(size=(m, m)))
+    V = np.eye(m)
+    for k in range(2000):
+        R = R0 + np.sin(1e-3 * k) * R1
+        warm = warm_smallest_singular_value(R, np.empty((m, m)), V)
+        assert warm == pytest.approx(np.linalg.svd(R)[1][-1], rel=1e-10, abs=1e-14)
+    np.testing.assert_allclose(V.T @ V, np.eye(m), atol=1e-13)
+    singular = R0.copy()
+    singular[:, 2] = singular[:, 0] + singular[:, 1]  # rank m − 1, started from the last V
+    assert warm_smallest_singular_value(singular, np.empty((m, m)), V) < 1e-12

@@ -95,16 +95,17 @@ def test_terms_are_consistent_with_finite_differences(robot_name: str, request: 
 
 @pytest.mark.parametrize("robot_name", ["planar", "panda_pose"])
 def test_the_control_steps_passes_equal_compute_all_terms(robot_name: str, request: pytest.FixtureRequest) -> None:
-    # pinocchio_terms runs computeCoriolisMatrix, crba and nonLinearEffects instead of computeAllTerms (cheaper):
-    # every term must be the same as after computeAllTerms.
+    # pinocchio_terms runs computeCoriolisMatrix, crba and computeGeneralizedGravity instead of computeAllTerms
+    # (cheaper): every term must be the same as after computeAllTerms, and C q̇ + g its nle.
     robot: Robot = request.getfixturevalue(robot_name)
     model, data, fid = robot.model, robot.model.createData(), robot.frame_id
     LWA = pin.LOCAL_WORLD_ALIGNED
     for q, v in random_states(robot, 5, 2):
-        M, C, nle, J6, J6dot, placement = (np.array(a) for a in robot.pinocchio_terms(q, v))
+        M, C, g, J6, J6dot, placement = (np.array(a) for a in robot.pinocchio_terms(q, v))
         pin.computeAllTerms(model, data, q, v)
         np.testing.assert_allclose(M, data.M, atol=1e-12)
-        np.testing.assert_allclose(nle, data.nle, atol=1e-12)
+        np.testing.assert_allclose(g, data.g, atol=1e-12)
+        np.testing.assert_allclose(C @ v + g, data.nle, atol=1e-12)
         np.testing.assert_allclose(C, pin.computeCoriolisMatrix(model, data, q, v), atol=1e-12)
         pin.computeAllTerms(model, data, q, v)
         np.testing.assert_allclose(J6, pin.getFrameJacobian(model, data, fid, LWA), atol=1e-12)

@@ -24,6 +24,7 @@ in rows of width m and n (:func:`memory_layout`): the step allocates nothing but
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -33,9 +34,9 @@ from .linalg import (
     cholesky,
     cholesky_solve,
     kernel,
-    smallest_singular_value,
     spd_inverse,
     symmetric_eig,
+    warm_smallest_singular_value,
 )
 from .nullspace import damping_kernel, null_basis
 from .observers import estimate_kernel, undo_kernel, update_kernel
@@ -47,11 +48,14 @@ FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 DONE = 0
 #: :func:`control_step` returns: the error left the funnel and the recovery is ``"widen"``; nothing was updated.
 OUTSIDE = 1
+#: :func:`control_step` returns: the torque is in ``tau`` but the step's Lyapunov value is not finite (a non-finite
+#: measurement or reference makes everything non-finite).
+NOT_FINITE = 2
 
 # Entries of the ``scalars`` block of the memory.
 (T0, DECAY, DELTA, CLAMP, K1, KP_RATE, FIXED_KP, NULL_RATE, FIXED_KLAM, THRESHOLD, MAX_DAMPING, OBSERVER,
- OBSERVER_RATE, WIDENINGS, TASK_DIM) = range(15)  # fmt: skip
-N_SCALARS = 15
+ OBSERVER_RATE, WIDENINGS, TASK_DIM, VECTOR_SPACE) = range(16)  # fmt: skip
+N_SCALARS = 16
 
 #: The blocks of the memory :func:`control_step` reads and writes, in order (see :func:`memory_layout`).
 MEMORY_BLOCKS: tuple[str, ...] = (
@@ -66,8 +70,8 @@ MEMORY_BLOCKS: tuple[str, ...] = (
     "wide",
 )
 #: Rows of the ``narrow`` block (width m) and of the ``wide`` block (width n) that hold state; the rest is scratch.
-FUNNEL_ROWS, KP_ROW = 0, 3
-GAMMA_ROW = 0  # Γ⁻¹ in wide rows [0, n), Kv in [n, 2n), Zᵀ in [2n, 2n + r)
+FUNNEL_ROWS, KP_ROW = 0, 3  # then the m rows of σ_min's warm start (identity at reset)
+GAMMA_ROW = 0  # Γ⁻¹ in wide rows [0, n), Kv in [n, 2n), Zᵀ in [2n, 2n + r), the posture q_d in row 2n + r
 
 
 def diagnostics_layout(n: int, m: int) -> dict[str, tuple[int, int]]:
@@ -103,8 +107,8 @@ def memory_sizes(n: int, m: int) -> tuple[int, int, int, int, int, int, int, int
     """
     r = n - m
     diagnostics = 7 * m + r + n + 9  # diagnostics_layout, checked by memory_layout
-    narrow_rows = 3 + m + 27 + 9 * m + 4 * m + 2
-    wide_rows = 2 * n + r + 7 * m + 4 * n + 19 + 3 * m + 1
+    narrow_rows = 3 + 2 * m + 27 + 9 * m + 4 * m + 2
+    wide_rows = 2 * n + r + 2 + 7 * m + 4 * n + 20 + 3 * m + 1
     return (N_SCALARS, m, n, r * r, n, n, diagnostics, narrow_rows * m, wide_rows * n)
 
 
@@ -168,12 +172,12 @@ def _rows_t_times(A: FloatArray, y: FloatArray, out: FloatArray) -> None:
 def control_step(
     M: FloatArray,
     C: FloatArray,
-    nle: FloatArray,
+    g: FloatArray,
     J6: FloatArray,
     J6dot: FloatArray,
     placement: FloatArray,
     v: FloatArray,
-    q_tilde: FloatArray,
+    q_or_error: FloatArray,
     x_d: FloatArray,
     xdot_d: FloatArray,
     xddot_d: FloatArray,
@@ -192,12 +196,13 @@ def control_step(
     Args:
         M: Joint inertia ``(n, n)`` [kg m²].
         C: The Coriolis matrix (``Ṁ = C + Cᵀ``).
-        nle: ``C q̇ + g`` ``(n,)`` [N m].
+        g: Gravity torque ``(n,)`` [N m] (the step adds ``C q̇``: cheaper than Pinocchio's ``nle`` on long arms).
         J6: The end-effector frame's world-aligned Jacobian ``(6, n)``; the task uses its first m rows.
         J6dot: Its time variation.
         placement: End-effector pose in the world, homogeneous ``(4, 4)`` [m].
         v: Measured joint velocity ``(n,)`` [rad/s].
-        q_tilde: Posture error ``q ⊖ q_d`` ``(n,)`` [rad].
+        q_or_error: With ``VECTOR_SPACE`` set, the measured configuration ``q`` ``(n,)`` [rad] (the step forms the
+            posture error ``q̃ = q − q_d``); otherwise the posture error ``q ⊖ q_d`` from ``pin.difference``.
         x_d: Reference position rows ``(k,)`` [m].
         xdot_d: Its velocity [m/s].
         xddot_d: Its acceleration [m/s²].
@@ -223,7 +228,8 @@ def control_step(
         segment: Index of the current set point (reported in the diagnostics).
 
     Returns:
-        :data:`DONE`, or :data:`OUTSIDE` when the error left the funnel and ``CLAMP`` is off (nothing updated).
+        :data:`DONE`; :data:`OUTSIDE` when the error left the funnel and ``CLAMP`` is off (nothing updated);
+        :data:`NOT_FINITE` when the step's ``V`` is not finite.
     """
     n = v.shape[0]
     m = int(memory[TASK_DIM])  # the scalars block comes first
@@ -256,6 +262,7 @@ def control_step(
     # Views: state rows, then scratch rows (row slices cost nothing; the counts are those of memory_sizes)
     funnel, k = _rows(narrow, FUNNEL_ROWS, 3)
     Kp, k = _rows(narrow, KP_ROW, m)
+    V_sv, k = _rows(narrow, k, m)  # the right rotation of the previous step's σ_min(R) (state)
     e, k = _row(narrow, k)
     edot, k = _row(narrow, k)
     bias, k = _row(narrow, k)
@@ -297,6 +304,8 @@ def control_step(
     Gamma_inv, k2 = _rows(wide, GAMMA_ROW, n)
     Kv, k2 = _rows(wide, k2, n)
     Zt, k2 = _rows(wide, k2, r)
+    posture, k2 = _row(wide, k2)
+    q_tilde, k2 = _row(wide, k2)
     Je, k2 = _rows(wide, k2, m)
     Jedot, k2 = _rows(wide, k2, m)
     U, k2 = _rows(wide, k2, m)
@@ -329,12 +338,16 @@ def control_step(
     lam = lam_row[:r]
     Klam_row, k2 = _row(wide, k2)
     Klam_lam = Klam_row[:r]
+    nle, k2 = _row(wide, k2)  # C q̇ + g
     basis_wide, k2 = _rows(wide, k2, 3 * m + 1)
     if k > narrow.shape[0] or k2 > wide.shape[0]:
         raise ValueError("control_step: memory_sizes gives too few scratch rows")
 
     J, Jdot = J6[:m], J6dot[:m]
     position, rotation = placement[:3, 3], placement[:3, :3]
+    vector_space = scalars[VECTOR_SPACE] != 0.0
+    for i in range(n):
+        q_tilde[i] = q_or_error[i] - posture[i] if vector_space else q_or_error[i]
 
     # Task error (task.error_kernel), funnel (eq. 19) and transformed error (eqs. 22-24)
     error_kernel(J, Jdot, position, rotation, v, x_d, xdot_d, xddot_d, R_d, w_d, wdot_d, e, edot, Je, Jedot, bias)
@@ -355,7 +368,7 @@ def control_step(
 
     # Null-space basis (aligned to the previous one): J_eᵀ = Q₁ R, so J_e = Rᵀ Q₁ᵀ (nullspace.null_basis)
     null_basis(Je, Zt, follow, U, R, Q1t, basis_wide, basis_narrow)
-    sigma_min = smallest_singular_value(R, R_work)
+    sigma_min = warm_smallest_singular_value(R, R_work, V_sv)
     mu2 = damping_kernel(sigma_min, scalars[THRESHOLD], scalars[MAX_DAMPING])
 
     # The decomposition (eqs. 6-10) from M = L Lᵀ: Y₁ = M⁻¹Q₁, Y = M⁻¹J_eᵀ = Y₁R, S = Q₁ᵀM⁻¹Q₁, J M⁻¹Jᵀ = RᵀSR
@@ -418,8 +431,11 @@ def control_step(
             u[i] -= Y1t[a, i] * ca
             Mu[i] -= Q1t[a, i] * ca
     for i in range(n):
+        s = g[i]
         for j in range(n):
             Mdot[i, j] = C[i, j] + C[j, i]
+            s += C[i, j] * v[j]
+        nle[i] = s
     for i in range(n):
         sv, su, ss = 0.0, 0.0, 0.0
         for j in range(n):
@@ -560,4 +576,4 @@ def control_step(
     diagnostics[o + 6] = segment
     diagnostics[o + 7] = scalars[WIDENINGS]
     diagnostics[o + 8] = 1.0 if saturated else 0.0
-    return DONE
+    return DONE if math.isfinite(V) else NOT_FINITE

@@ -247,6 +247,7 @@ class PPCController:
         self.Kv = np.zeros((n, n))
         self.posture = np.zeros(robot.nq)
         self._next_restart = 0
+        self._restart_at = -math.inf  # the next restart time (less a tolerance): the first compute starts a funnel
         self._segment = -1
         self._t_previous: float | None = None
         self._limits = None if p.torque_limits is None else np.asarray(p.torque_limits, dtype=float)
@@ -359,6 +360,7 @@ class PPCController:
         self.observer.reset(terms)
         self.funnel = None
         self._next_restart = 0
+        self._restart_at = -math.inf  # the next restart time (less a tolerance): the first compute starts a funnel
         self._segment = -1
         self._t_previous = None
         self.widenings = 0
@@ -385,11 +387,13 @@ class PPCController:
         block("P")[:] = self.P
         if self._kp is not None:
             narrow[law.KP_ROW : law.KP_ROW + m] = self._kp
+        narrow[law.KP_ROW + m : law.KP_ROW + 2 * m] = np.eye(m)  # σ_min's warm start
         if self._klam is not None:
             block("Klam")[:] = self._klam.ravel()
         block("limits")[:] = np.inf if self._limits is None else self._limits
         wide[law.GAMMA_ROW : law.GAMMA_ROW + n] = self.observer.gain_matrix
         wide[n : 2 * n] = self.Kv
+        wide[2 * n + r] = self.posture if self.robot.is_vector_space else 0.0
         scalars = block("scalars")
         scalars[law.DECAY] = self.funnel_spec.decay
         scalars[law.DELTA] = self.funnel_spec.delta
@@ -404,6 +408,7 @@ class PPCController:
         scalars[law.OBSERVER] = self.observer.kind
         scalars[law.OBSERVER_RATE] = self.observer.rate
         scalars[law.TASK_DIM] = m
+        scalars[law.VECTOR_SPACE] = 1.0 if self.robot.is_vector_space else 0.0
         self._memory = memory
         self._scalars = scalars
         self._funnel_rows = narrow[law.FUNNEL_ROWS : law.FUNNEL_ROWS + 3]
@@ -412,9 +417,9 @@ class PPCController:
         self._diagnostics = block("diagnostics")
         self._layout = law.diagnostics_layout(n, m)
         self._position_rows = self.robot.position_rows
+        self._vector_space = self.robot.is_vector_space
         self._margin_index = self._layout["margin"][0]
         self._inside_index = self._layout["inside"][0]
-        self._V_index = self._layout["V"][0]
         self._observer_state = self.observer.state
 
     def _start_funnel(self, funnel: Funnel) -> None:
@@ -434,28 +439,36 @@ class PPCController:
             raise ControllerError("PPCController.compute called before reset")
         if not math.isfinite(t):
             raise ControllerError(f"measured time is not finite: {t}")
-        M, C, nle, J6, J6dot, placement = self.robot.pinocchio_terms(q, v)
+        q, v = np.asarray(q, dtype=np.float64), np.asarray(v, dtype=np.float64)  # the kernel takes float arrays
+        M, C, g, J6, J6dot, placement = self.robot.pinocchio_terms(q, v)
         ref = self.plan.sample(t)
-        restarts = self.plan.restarts
-        if self._next_restart < len(restarts) and t >= restarts[self._next_restart] - 1e-9:
+        if t >= self._restart_at:
+            restarts = self.plan.restarts
+            reached = self._next_restart
             while self._next_restart < len(restarts) and t >= restarts[self._next_restart] - 1e-9:
                 self._segment = self._next_restart
                 self._next_restart += 1
-            check_measured_state(q, v, t)
-            check_reference(self._position_rows, self.robot.task_dim, ref)
-            self._start_funnel(self._active_spec().start(t, self._error(J6, J6dot, placement, v, ref)))  # eq. (19)
+            self._restart_at = restarts[self._next_restart] - 1e-9 if self._next_restart < len(restarts) else math.inf
+            if self._next_restart > reached:  # eq. (19) restarts at each new set point
+                check_measured_state(q, v, t)
+                check_reference(self._position_rows, self.robot.task_dim, ref)
+                self._start_funnel(self._active_spec().start(t, self._error(J6, J6dot, placement, v, ref)))
         if self.funnel is None:
-            raise ControllerError(f"compute at t={t:.6g} s is before the reference starts at {restarts[0]:.6g} s")
+            raise ControllerError(
+                f"compute at t={t:.6g} s is before the reference starts at {self.plan.restarts[0]:.6g} s"
+            )
         t_previous = self._t_previous
         if not self._checked_period and t_previous is not None and t > t_previous:
             self._report(self.sample_time_warnings(t - t_previous))
         rotation_d = _NO_ROTATION if ref.rotation is None else ref.rotation
-        arguments = (M, C, nle, J6, J6dot, placement, v, self.robot.difference(self.posture, q), ref.position,
+        q_or_error = q if self._vector_space else self.robot.difference(self.posture, q)  # q̃ formed in the step
+        arguments = (M, C, g, J6, J6dot, placement, v, q_or_error, ref.position,
                      ref.velocity, ref.acceleration, rotation_d, ref.angular_velocity, ref.angular_acceleration,
                      self._observer_state, self._memory, t, 0.0 if t_previous is None else t - t_previous,
                      self.basis._previous is not None, float(self._segment))  # fmt: skip
         diagnostics = self._diagnostics
-        if law.control_step(*arguments) == law.OUTSIDE:
+        status = law.control_step(*arguments)
+        if status == law.OUTSIDE:
             # Degrade gracefully: restart the funnel around the error instead of pushing on a clamped barrier,
             # and widen ρ∞ for the rest of the run: the barrier's stiffness goes as 1/ρ², so a loop that overshot
             # it gets one it can hold (a sampled loop too slow for its barrier widens until it holds).
@@ -468,12 +481,12 @@ class PPCController:
             scalars[law.WIDENINGS] = self.widenings
             scalars[law.CLAMP] = 1.0  # the restarted funnel holds the error; never recurse
             margin = diagnostics[self._margin_index]
-            law.control_step(*arguments)
+            status = law.control_step(*arguments)
             scalars[law.CLAMP] = 0.0
             # the step is reported against the funnel it violated
             diagnostics[self._margin_index] = margin
             diagnostics[self._inside_index] = 0.0
-        if not math.isfinite(diagnostics[self._V_index]):
+        if status == law.NOT_FINITE:
             check_measured_state(q, v, t)  # a non-finite measurement makes everything non-finite
         self.basis._previous = self._Z
         self._t_previous = t

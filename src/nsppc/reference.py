@@ -189,6 +189,7 @@ class SetpointPlan:
             RefSample(np.array(goal), zero, zero, None if rotations is None else np.array(rotations[i]))
             for i, goal in enumerate(spec.points)
         ]
+        self._rest_from, self._rest_until, self._rest = math.inf, -math.inf, self._at_rest[0]
 
     @property
     def restarts(self) -> tuple[float, ...]:
@@ -212,10 +213,19 @@ class SetpointPlan:
 
     def sample(self, t: float) -> RefSample:
         """The desired motion at time ``t`` [s]; at rest the same sample (shared arrays: do not modify them)."""
+        if self._rest_from <= t < self._rest_until:  # the interval of the last sample at rest
+            return self._rest
         spec = self.spec
         i = self.segment(t)
         if spec.profile == "step" or t - self._restarts[i] >= spec.move_time:
-            return self._at_rest[i]
+            # At rest from the move's end (its start for a step) until the next set point's move begins; the
+            # interval is kept a little inside those times, where the test above decides as at any other time.
+            margin = 1e-9 * max(1.0, spec.period)
+            start = self._restarts[i] + (0.0 if spec.profile == "step" else spec.move_time)
+            self._rest_from = -math.inf if i == 0 and spec.profile == "step" else start + margin
+            self._rest_until = self._restarts[i + 1] - margin if i + 1 < len(self._restarts) else math.inf
+            self._rest = self._at_rest[i]
+            return self._rest
         goal = spec.points[i]
         rotation = None if self._rotations is None else self._rotations[i]
         T = spec.move_time

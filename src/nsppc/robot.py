@@ -22,7 +22,7 @@ TaskName = Literal["xy", "xyz", "pose"]
 TASKS: tuple[str, ...] = get_args(TaskName)
 #: The task's rows of the frame's 6 × nv Jacobian (linear rows first): always the first ``task_dim`` rows.
 _TASK_ROWS: dict[str, tuple[int, ...]] = {"xy": (0, 1), "xyz": (0, 1, 2), "pose": (0, 1, 2, 3, 4, 5)}
-#: ``(M, C, nle, J6, J6dot, placement)`` of :meth:`Robot.pinocchio_terms`.
+#: ``(M, C, g, J6, J6dot, placement)`` of :meth:`Robot.pinocchio_terms`.
 PinocchioTerms = tuple[Any, Any, Any, Any, Any, Any]
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
@@ -123,6 +123,9 @@ class Robot:
         self.frame_id: int = model.getFrameId(ee_frame)
         self._rows = np.array(_TASK_ROWS[task])
         self._position_rows = int(np.sum(self._rows < 3))
+        #: Whether ``integrate(q, dq)`` is ``q + dq`` and ``difference(q0, q1)`` is ``q1 − q0`` (every joint revolute
+        #: or prismatic with a bounded range; a continuous joint is a circle, a free joint is SE(3)).
+        self.is_vector_space = _is_vector_space(model)
         if self.task_dim >= model.nv:
             raise RobotModelError(
                 f"task {task!r} has dimension {self.task_dim} but {name} has only {model.nv} joints: "
@@ -414,18 +417,19 @@ class Robot:
         """The Pinocchio passes of one state, with as few copies as possible (the control step's input).
 
         ``computeCoriolisMatrix`` (which also leaves the joint Jacobians and their time variation in ``Data``),
-        ``crba`` (M), ``nonLinearEffects`` (``C q̇ + g``) and the end-effector frame's placement, Jacobian and
-        Jacobian time variation (world-aligned): 1.3 µs cheaper on the Panda than ``computeAllTerms`` followed by
-        ``computeCoriolisMatrix`` (``getCoriolisMatrix`` after ``computeAllTerms`` is not the Coriolis matrix), with
-        the same results (``tests/test_robot.py``). No inverse of ``M``: the control step factorizes it (a Cholesky
-        factor is cheaper than ``computeMinverse`` and serves every product it needs).
+        ``crba`` (M), ``computeGeneralizedGravity`` (g; ``C q̇ + g`` is ``C`` times ``q̇`` plus it, cheaper than
+        ``nonLinearEffects``) and the end-effector frame's placement, Jacobian and Jacobian time variation
+        (world-aligned): on the Panda 1.6 µs cheaper than ``computeAllTerms`` followed by ``computeCoriolisMatrix``
+        (``getCoriolisMatrix`` after ``computeAllTerms`` is not the Coriolis matrix), with the same results
+        (``tests/test_robot.py``). No inverse of ``M``: the control step factorizes it (a Cholesky factor is
+        cheaper than ``computeMinverse`` and serves every product it needs).
 
         Args:
             q: Configuration ``(nq,)``.
             v: Velocity ``(nv,)``.
 
         Returns:
-            ``(M, C, nle, J6, J6dot, placement)``: ``M`` and ``nle`` are views into the robot's ``Data``,
+            ``(M, C, g, J6, J6dot, placement)``: ``M`` and ``g`` are views into the robot's ``Data``,
             overwritten by the next call; ``J6`` and ``J6dot`` are the frame's 6 × nv Jacobian (linear rows first)
             and its time variation; ``placement`` is the frame's 4 × 4 homogeneous pose in the world. All are
             full, symmetric where they should be (checked in ``tests/test_robot.py``).
@@ -435,7 +439,7 @@ class Robot:
         return (
             pin.crba(model, data, q),
             C,
-            pin.nonLinearEffects(model, data, q, v),
+            pin.computeGeneralizedGravity(model, data, q),
             pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED),
             pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED),
             pin.updateFramePlacement(model, data, fid).homogeneous,
@@ -451,10 +455,8 @@ class Robot:
         Returns:
             The terms, as independent arrays.
         """
-        M, C, _, J6, J6dot, placement = self.pinocchio_terms(q, v)
-        M, C, J6, J6dot = np.array(M), np.array(C), np.array(J6), np.array(J6dot)
+        M, C, g, J6, J6dot, placement = (np.array(a) for a in self.pinocchio_terms(q, v))
         position, rotation = placement[:3, 3], placement[:3, :3]
-        g = np.array(pin.computeGeneralizedGravity(self.model, self.data, q))
         Minv = np.array(pin.computeMinverse(self.model, self.data, q))
         m = self.task_dim
         J = np.array(J6[:m])
@@ -479,6 +481,19 @@ class Robot:
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nv={self.nv}, ee_frame={self.ee_frame!r}, task={self.task!r})"
+
+
+def _is_vector_space(model: pin.Model) -> bool:
+    """Whether ``pin.integrate(model, q, dq)`` is ``q + dq`` (checked on random vectors)."""
+    if model.nq != model.nv:
+        return False
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        q = rng.uniform(-1.0, 1.0, model.nq)
+        dq = rng.uniform(-1.0, 1.0, model.nv)
+        if not np.array_equal(pin.integrate(model, q, dq), q + dq):
+            return False
+    return True
 
 
 def as_task(task: str) -> TaskName:

@@ -77,11 +77,27 @@ def _state_kernel(q: FloatArray, v: FloatArray, max_speed: float) -> int:
 
 
 @kernel
+def _euler_step(q: FloatArray, v: FloatArray, a: FloatArray, h: float, q_out: FloatArray, v_out: FloatArray) -> None:
+    """A semi-implicit Euler step on a vector space: ``v ← v + h a``, then ``q ← q + h v``."""
+    for i in range(q.shape[0]):
+        v_out[i] = v[i] + h * a[i]
+        q_out[i] = q[i] + h * v_out[i]
+
+
+@kernel
 def _rk4_stage(
-    q: FloatArray, v: FloatArray, velocity: FloatArray, acceleration: FloatArray, step: float
-) -> tuple[FloatArray, FloatArray]:
-    """An RK4 stage state on a vector space: ``(q + step · velocity, v + step · acceleration)``."""
-    return q + step * velocity, v + step * acceleration
+    q: FloatArray,
+    v: FloatArray,
+    velocity: FloatArray,
+    acceleration: FloatArray,
+    step: float,
+    q_out: FloatArray,
+    v_out: FloatArray,
+) -> None:
+    """An RK4 stage state on a vector space: ``q + step · velocity`` and ``v + step · acceleration``."""
+    for i in range(q.shape[0]):
+        q_out[i] = q[i] + step * velocity[i]
+        v_out[i] = v[i] + step * acceleration[i]
 
 
 @kernel
@@ -96,27 +112,13 @@ def _rk4_combine(
     a3: FloatArray,
     a4: FloatArray,
     h: float,
-) -> tuple[FloatArray, FloatArray]:
+    q_out: FloatArray,
+    v_out: FloatArray,
+) -> None:
     """The RK4 step on a vector space from the stage velocities and accelerations (stage 1's velocity is ``v``)."""
-    n = v.shape[0]
-    q_next, v_next = np.empty(q.shape[0]), np.empty(n)
-    for i in range(n):
-        q_next[i] = q[i] + (h / 6.0) * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
-        v_next[i] = v[i] + (h / 6.0) * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
-    return q_next, v_next
-
-
-def _is_vector_space(model: pin.Model) -> bool:
-    """Whether ``pin.integrate(model, q, dq)`` is ``q + dq`` (every joint revolute or prismatic, bounded)."""
-    if model.nq != model.nv:
-        return False
-    rng = np.random.default_rng(0)
-    for _ in range(3):
-        q = rng.uniform(-1.0, 1.0, model.nq)
-        dq = rng.uniform(-1.0, 1.0, model.nv)
-        if not np.array_equal(pin.integrate(model, q, dq), q + dq):
-            return False
-    return True
+    for i in range(v.shape[0]):
+        q_out[i] = q[i] + (h / 6.0) * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
+        v_out[i] = v[i] + (h / 6.0) * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
 
 
 def _positive_time(value: object, name: str) -> float:
@@ -214,7 +216,7 @@ class Simulator:
         self.disturbances: BoundDisturbances = bind_disturbances(disturbances, self.plant)
         self.torque_limits, self._limits_name = self._check_limits(torque_limits)
         self._no_limits = np.full(self.plant.nv, np.inf)
-        self._vector_space = _is_vector_space(self.model)
+        self._vector_space = self.plant.is_vector_space
         try:
             max_speed = float(max_speed)
         except (TypeError, ValueError):
@@ -298,27 +300,38 @@ class Simulator:
         """Integrate one control period under the held torque ``tau`` (no saturation).
 
         On a configuration space that is a vector space (every joint revolute or prismatic: ``pin.integrate`` is
-        ``q + dq``, checked at construction) the stage arithmetic runs in one compiled call per stage instead of
-        NumPy operations and ``pin.integrate`` calls; the result is the same (``tests/test_simulator.py``).
+        ``q + dq``, checked at construction) the stage arithmetic runs in one compiled call per stage, writing
+        into preallocated arrays, instead of NumPy operations (about 0.6 µs each on small arrays) and
+        ``pin.integrate`` calls; the result is the same (``tests/test_simulator.py``).
         """
         model, h, accel = self.model, self._h, self._acceleration
         if self.integrator == "euler":
             for i in range(self.substeps):
-                v = v + h * accel(q, v, tau, t + i * h)
-                q = q + h * v if self._vector_space else pin.integrate(model, q, h * v)
+                a = accel(q, v, tau, t + i * h)
+                if self._vector_space:
+                    q_next, v_next = np.empty(q.shape[0]), np.empty(v.shape[0])
+                    _euler_step(q, v, a, h, q_next, v_next)
+                    q, v = q_next, v_next
+                else:
+                    v = v + h * a
+                    q = pin.integrate(model, q, h * v)
             return q, v
         half = 0.5 * h
         if self._vector_space:
+            n = q.shape[0]
+            q2, v2, q3, v3, q4, v4 = (np.empty(n) for _ in range(6))
             for i in range(self.substeps):
                 ts = t + i * h
                 a1 = accel(q, v, tau, ts)
-                q2, v2 = _rk4_stage(q, v, v, a1, half)
+                _rk4_stage(q, v, v, a1, half, q2, v2)
                 a2 = accel(q2, v2, tau, ts + half)
-                q3, v3 = _rk4_stage(q, v, v2, a2, half)
+                _rk4_stage(q, v, v2, a2, half, q3, v3)
                 a3 = accel(q3, v3, tau, ts + half)
-                q4, v4 = _rk4_stage(q, v, v3, a3, h)
+                _rk4_stage(q, v, v3, a3, h, q4, v4)
                 a4 = accel(q4, v4, tau, ts + h)
-                q, v = _rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h)
+                q_next, v_next = np.empty(n), np.empty(n)
+                _rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_next, v_next)
+                q, v = q_next, v_next
             return q, v
         for i in range(self.substeps):
             ts = t + i * h
@@ -367,14 +380,15 @@ class Simulator:
             ``(q, v)`` at ``t + dt`` (new arrays; may be non-finite if the state blows up).
         """
         tau_array = np.asarray(tau, dtype=float)
-        if np.shape(q) != (self._nq,) or np.shape(v) != (self._nv,):
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        if q.shape != (self._nq,) or v.shape != (self._nv,):
             self.plant.check_state(q, v)  # raises with the expected shapes
         if tau_array.shape != (self._nv,):
             raise SimulationError(f"tau must have shape ({self._nv},), got {tau_array.shape}")
         applied = np.empty(self._nv)
         if _saturate_kernel(tau_array, self._bounds(), applied) < 0:
             applied = np.clip(tau_array, -self._bounds(), self._bounds())  # NaN stays NaN: the state blows up
-        return self._physics(np.asarray(q, dtype=float), np.asarray(v, dtype=float), applied, float(t))
+        return self._physics(q, v, applied, float(t))
 
     def acceleration(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float = 0.0) -> FloatArray:
         """The plant's joint acceleration ``q̈`` at ``(q, v)`` under ``tau`` (unsaturated) and disturbances.
