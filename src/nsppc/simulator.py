@@ -217,6 +217,7 @@ class Simulator:
         self.torque_limits, self._limits_name = self._check_limits(torque_limits)
         self._no_limits = np.full(self.plant.nv, np.inf)
         self._vector_space = self.plant.is_vector_space
+        self._stages = np.empty((6, self.plant.nv))
         try:
             max_speed = float(max_speed)
         except (TypeError, ValueError):
@@ -289,8 +290,9 @@ class Simulator:
         model, data, bound = self.model, self.data, self.disturbances
         if not bound.active:
             return pin.aba(model, data, q, v, tau)  # a new array
-        if bound.has_forces:
-            pin.forwardKinematics(model, data, q)
+        if not bound.has_forces:
+            return pin.aba(model, data, q, v, tau - bound.joint_torque(t))
+        pin.forwardKinematics(model, data, q)
         tau_joint, fext = bound.terms(data, t)
         if fext is None:
             return pin.aba(model, data, q, v, tau - tau_joint)  # a new array
@@ -319,7 +321,7 @@ class Simulator:
         half = 0.5 * h
         if self._vector_space:
             n = q.shape[0]
-            q2, v2, q3, v3, q4, v4 = (np.empty(n) for _ in range(6))
+            q2, v2, q3, v3, q4, v4 = self._stages  # stage states: read by aba at once, free again after the call
             for i in range(self.substeps):
                 ts = t + i * h
                 a1 = accel(q, v, tau, ts)
