@@ -9,6 +9,8 @@ For each robot and task, in one process, after a warm-up, over many repetitions 
 * ``step_us``: the control step plus one simulator step (``Simulator.step``: one semi-implicit Euler step at the
   control period, the cheapest the simulator offers), as a run costs per control period; both are timed in one
   closed loop holding a set point 1 cm away, so that the state evolves as in a run;
+* the floor calls and the loop steps alternate in blocks of 50, so that a slow spell of a shared machine (timings
+  here move by ±20 % from one second to the next) slows both alike;
 * ``ratio = step_us / floor_us``.
 
 Robots: the planar arm (``xy``), the Panda (``xyz``, ``pose``) and generated serial chains of 20 and 50 revolute
@@ -25,7 +27,6 @@ import resource
 import tempfile
 import time
 import warnings
-from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -41,6 +42,8 @@ from .robot import Robot
 from .simulator import Simulator
 
 ROOT = Path(__file__).resolve().parents[2]
+#: Calls per block when floor calls and loop steps alternate.
+_BLOCK = 50
 PANDA_READY = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
 
 
@@ -67,20 +70,6 @@ class StepTiming:
     floor: Timing
     control: Timing
     step: Timing
-
-
-def measure(call: Callable[[], object], repetitions: int, warmup: int = 200) -> Timing:
-    """Time ``call`` ``repetitions`` times after ``warmup`` calls [µs]."""
-    for _ in range(warmup):
-        call()
-    samples = np.empty(repetitions)
-    clock = time.perf_counter
-    for i in range(repetitions):
-        start = clock()
-        call()
-        samples[i] = clock() - start
-    samples *= 1e6
-    return Timing(float(np.median(samples)), float(samples.min()), float(np.percentile(samples, 90)))
 
 
 def _summary(seconds: list[float]) -> Timing:
@@ -149,22 +138,34 @@ def time_robot(name: str, robot: Robot, q: np.ndarray[Any, Any], repetitions: in
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NsppcWarning)
         controller.reset(0.0, q, v)
-    f = measure(floor, repetitions)
     # The control and physics steps are timed inside one closed loop, so that the state evolves as in a run
-    # (a controller called again and again on a frozen state winds its observer up).
+    # (a controller called again and again on a frozen state winds its observer up). Floor calls and loop steps
+    # alternate in blocks, so that a slow spell of a shared machine slows both alike and the ratio holds.
+    for _ in range(200):
+        floor()
     state = [np.array(q, dtype=float), np.array(v, dtype=float)]
     clock = time.perf_counter
-    control_samples, step_samples = [], []
-    for k in range(200 + repetitions):
-        t = (k + 1) * h
-        start = clock()
-        command = controller.compute(t, state[0], state[1])
-        middle = clock()
-        state[0], state[1] = simulator.step(state[0], state[1], command.tau, t)
-        end = clock()
-        if k >= 200:
-            control_samples.append(middle - start)
-            step_samples.append(end - start)
+    floor_samples: list[float] = []
+    control_samples: list[float] = []
+    step_samples: list[float] = []
+    k = 0
+    while len(step_samples) < repetitions:
+        for _ in range(_BLOCK):
+            start = clock()
+            floor()
+            floor_samples.append(clock() - start)
+        for _ in range(_BLOCK):
+            k += 1
+            t = k * h
+            start = clock()
+            command = controller.compute(t, state[0], state[1])
+            middle = clock()
+            state[0], state[1] = simulator.step(state[0], state[1], command.tau, t)
+            end = clock()
+            if k > 200:  # warm-up
+                control_samples.append(middle - start)
+                step_samples.append(end - start)
+    f = _summary(floor_samples)
     c, s = _summary(control_samples), _summary(step_samples)
     return StepTiming(name, robot.task, robot.nv, f.median, c.median, s.median, s.median / f.median, f, c, s)
 
