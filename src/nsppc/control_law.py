@@ -40,7 +40,7 @@ from .linalg import (
 )
 from .nullspace import damping_kernel, null_basis
 from .observers import estimate_kernel, undo_kernel, update_kernel
-from .task import error_kernel
+from .task import ERROR_SCRATCH_ROWS, error_kernel
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
@@ -108,7 +108,7 @@ def memory_sizes(n: int, m: int) -> tuple[int, int, int, int, int, int, int, int
     r = n - m
     diagnostics = 7 * m + r + n + 9  # diagnostics_layout, checked by memory_layout
     narrow_rows = 3 + 2 * m + 27 + 9 * m + 4 * m + 2
-    wide_rows = 2 * n + r + 2 + 7 * m + 4 * n + 20 + 3 * m + 1
+    wide_rows = 2 * n + r + 2 + 7 * m + 4 * n + 20 + 3 * m + 1 + ERROR_SCRATCH_ROWS
     return (N_SCALARS, m, n, r * r, n, n, diagnostics, narrow_rows * m, wide_rows * n)
 
 
@@ -340,6 +340,8 @@ def control_step(
     Klam_lam = Klam_row[:r]
     nle, k2 = _row(wide, k2)  # C q̇ + g
     basis_wide, k2 = _rows(wide, k2, 3 * m + 1)
+    error_rows, k2 = _rows(wide, k2, ERROR_SCRATCH_ROWS)  # n > m >= 2: at least 3 columns
+    error_scratch = error_rows[:, :3]
     if k > narrow.shape[0] or k2 > wide.shape[0]:
         raise ValueError("control_step: memory_sizes gives too few scratch rows")
 
@@ -350,7 +352,10 @@ def control_step(
         q_tilde[i] = q_or_error[i] - posture[i] if vector_space else q_or_error[i]
 
     # Task error (task.error_kernel), funnel (eq. 19) and transformed error (eqs. 22-24)
-    error_kernel(J, Jdot, position, rotation, v, x_d, xdot_d, xddot_d, R_d, w_d, wdot_d, e, edot, Je, Jedot, bias)
+    error_kernel(
+        J, Jdot, position, rotation, v, x_d, xdot_d, xddot_d, R_d, w_d, wdot_d, e, edot, Je, Jedot, bias,
+        error_scratch,
+    )  # fmt: skip
     rho_kernel(t, scalars[T0], funnel[0], funnel[1], scalars[DECAY], rho, rho_dot, rho_ddot)
     inside = transform_kernel(e, rho, funnel[2], scalars[DELTA], xi, slope, margin)
     if not inside and scalars[CLAMP] == 0.0:

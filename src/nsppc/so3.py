@@ -63,30 +63,39 @@ def exp3_kernel(phi: FloatArray) -> FloatArray:
 
 
 @kernel
-def log3_kernel(R: FloatArray) -> FloatArray:
-    """Rotation vector ``φ`` with ``exp([φ]) = R``, ``‖φ‖ <= π``."""
+def log3_into(R: FloatArray, phi: FloatArray) -> None:
+    """Rotation vector ``φ`` with ``exp([φ]) = R``, ``‖φ‖ <= π``, into ``phi``."""
     cos_theta = min(1.0, max(-1.0, (R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0))
     theta = math.acos(cos_theta)
-    axis_times_sin = np.empty(3)
-    axis_times_sin[0] = 0.5 * (R[2, 1] - R[1, 2])
-    axis_times_sin[1] = 0.5 * (R[0, 2] - R[2, 0])
-    axis_times_sin[2] = 0.5 * (R[1, 0] - R[0, 1])
+    s0, s1, s2 = 0.5 * (R[2, 1] - R[1, 2]), 0.5 * (R[0, 2] - R[2, 0]), 0.5 * (R[1, 0] - R[0, 1])  # axis · sin θ
     if theta < _SMALL:
-        return axis_times_sin  # sin θ ≈ θ
+        phi[0], phi[1], phi[2] = s0, s1, s2  # sin θ ≈ θ
+        return
     if math.pi - theta < 1e-4:
         # Near π the skew part vanishes; take the axis from the symmetric part.
         k = 0
         for i in range(1, 3):
             if R[i, i] > R[k, k]:
                 k = i
-        axis = np.empty(3)
         for i in range(3):
-            axis[i] = 0.5 * (R[i, k] + (1.0 if i == k else 0.0))
-        axis /= math.sqrt(max(axis[k], 1e-300))
-        if axis[0] * axis_times_sin[0] + axis[1] * axis_times_sin[1] + axis[2] * axis_times_sin[2] < 0.0:
-            axis = -axis
-        return theta * axis / math.sqrt(axis[0] ** 2 + axis[1] ** 2 + axis[2] ** 2)
-    return theta / math.sin(theta) * axis_times_sin
+            phi[i] = 0.5 * (R[i, k] + (1.0 if i == k else 0.0))
+        scale = 1.0 / math.sqrt(max(phi[k], 1e-300))
+        if phi[0] * s0 + phi[1] * s1 + phi[2] * s2 < 0.0:
+            scale = -scale
+        norm = math.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2) * abs(scale)
+        for i in range(3):
+            phi[i] = theta * scale * phi[i] / norm
+        return
+    ratio = theta / math.sin(theta)
+    phi[0], phi[1], phi[2] = ratio * s0, ratio * s1, ratio * s2
+
+
+@kernel
+def log3_kernel(R: FloatArray) -> FloatArray:
+    """Rotation vector ``φ`` with ``exp([φ]) = R``, ``‖φ‖ <= π`` (a new array)."""
+    phi = np.empty(3)
+    log3_into(R, phi)
+    return phi
 
 
 @kernel
@@ -103,32 +112,55 @@ def _coefficient(theta: float) -> tuple[float, float]:
 
 
 @kernel
-def inv_left_jacobian_kernel(phi: FloatArray) -> FloatArray:
-    """``Jl⁻¹(φ) = I − ½[φ] + c(θ)[φ]²``."""
-    theta = math.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
-    c, _ = _coefficient(theta)
-    K = hat_kernel(phi)
-    KK = _mat3(K, K)
-    A = np.eye(3)
+def _hat_into(w: FloatArray, K: FloatArray) -> None:
+    K[0, 0], K[0, 1], K[0, 2] = 0.0, -w[2], w[1]
+    K[1, 0], K[1, 1], K[1, 2] = w[2], 0.0, -w[0]
+    K[2, 0], K[2, 1], K[2, 2] = -w[1], w[0], 0.0
+
+
+@kernel
+def inv_left_jacobian_into(phi: FloatArray, A: FloatArray) -> None:
+    """``Jl⁻¹(φ) = I − ½[φ] + c(θ)[φ]²`` into ``A`` (3 × 3); ``[φ]² = φφᵀ − θ² I``."""
+    theta2 = phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2
+    c, _ = _coefficient(math.sqrt(theta2))
+    _hat_into(phi, A)
     for i in range(3):
         for j in range(3):
-            A[i, j] += -0.5 * K[i, j] + c * KK[i, j]
+            A[i, j] = (1.0 if i == j else 0.0) - 0.5 * A[i, j] + c * (phi[i] * phi[j] - (theta2 if i == j else 0.0))
+
+
+@kernel
+def inv_left_jacobian_kernel(phi: FloatArray) -> FloatArray:
+    """``Jl⁻¹(φ) = I − ½[φ] + c(θ)[φ]²`` (a new array)."""
+    A = np.empty((3, 3))
+    inv_left_jacobian_into(phi, A)
     return A
 
 
 @kernel
-def inv_left_jacobian_dot_kernel(phi: FloatArray, phi_dot: FloatArray) -> FloatArray:
-    """``d/dt Jl⁻¹(φ)`` along ``φ̇``."""
-    theta = math.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
-    c, dc_over_theta = _coefficient(theta)
-    K, Kd = hat_kernel(phi), hat_kernel(phi_dot)
-    KK, KdK, KKd = _mat3(K, K), _mat3(Kd, K), _mat3(K, Kd)
-    # θ̇ c'(θ) = (φᵀφ̇/θ) c'(θ) = (φᵀφ̇) c'(θ)/θ
-    rate = (phi[0] * phi_dot[0] + phi[1] * phi_dot[1] + phi[2] * phi_dot[2]) * dc_over_theta
-    out = np.empty((3, 3))
+def inv_left_jacobian_dot_into(phi: FloatArray, phi_dot: FloatArray, out: FloatArray) -> None:
+    """``d/dt Jl⁻¹(φ)`` along ``φ̇`` into ``out`` (3 × 3).
+
+    With ``[φ]² = φφᵀ − θ² I``: ``d/dt [φ]² = φ̇φᵀ + φφ̇ᵀ − 2 (φᵀφ̇) I``.
+    """
+    theta2 = phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2
+    c, dc_over_theta = _coefficient(math.sqrt(theta2))
+    dot = phi[0] * phi_dot[0] + phi[1] * phi_dot[1] + phi[2] * phi_dot[2]
+    rate = dot * dc_over_theta  # θ̇ c'(θ) = (φᵀφ̇/θ) c'(θ)
+    _hat_into(phi_dot, out)
     for i in range(3):
         for j in range(3):
-            out[i, j] = -0.5 * Kd[i, j] + rate * KK[i, j] + c * (KdK[i, j] + KKd[i, j])
+            delta = 1.0 if i == j else 0.0
+            KK = phi[i] * phi[j] - theta2 * delta
+            KK_dot = phi_dot[i] * phi[j] + phi[i] * phi_dot[j] - 2.0 * dot * delta
+            out[i, j] = -0.5 * out[i, j] + rate * KK + c * KK_dot
+
+
+@kernel
+def inv_left_jacobian_dot_kernel(phi: FloatArray, phi_dot: FloatArray) -> FloatArray:
+    """``d/dt Jl⁻¹(φ)`` along ``φ̇`` (a new array)."""
+    out = np.empty((3, 3))
+    inv_left_jacobian_dot_into(phi, phi_dot, out)
     return out
 
 

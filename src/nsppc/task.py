@@ -26,10 +26,12 @@ from .errors import ControllerError
 from .linalg import kernel
 from .reference import RefSample
 from .robot import Terms
-from .so3 import inv_left_jacobian_dot_kernel, inv_left_jacobian_kernel, log3_kernel
+from .so3 import inv_left_jacobian_dot_into, inv_left_jacobian_into, log3_into
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 _NO_ROTATION = np.eye(3)
+#: Rows of :func:`error_kernel`'s scratch (of at least 3 columns).
+ERROR_SCRATCH_ROWS = 15
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,6 +71,7 @@ def error_kernel(
     Je: FloatArray,
     Jedot: FloatArray,
     bias: FloatArray,
+    scratch: FloatArray,
 ) -> None:
     """The task error into ``e``, ``edot``, ``Je``, ``Jedot``, ``bias`` (see the module docstring).
 
@@ -89,6 +92,7 @@ def error_kernel(
         Je: Out: the error Jacobian ``(m, n)``.
         Jedot: Out: its time derivative ``(m, n)``.
         bias: Out: ``b`` ``(m,)``.
+        scratch: At least :data:`ERROR_SCRATCH_ROWS` rows of at least 3 columns (pose task only).
     """
     m, n = J.shape
     k = x_d.shape[0]
@@ -109,29 +113,32 @@ def error_kernel(
             Jedot[i, j] = Jdot[i, j]
     if m == k:
         return
-    R_e = np.zeros((3, 3))
+    R_e, A, A_dot = scratch[0:3, 0:3], scratch[3:6, 0:3], scratch[6:9, 0:3]
+    phi, Rw, Rwdot = scratch[9, 0:3], scratch[10, 0:3], scratch[11, 0:3]  # Rw = R_e ω_d, Rwdot = R_e ω̇_d
+    w_e, phi_dot, inner = scratch[12, 0:3], scratch[13, 0:3], scratch[14, 0:3]
     for a in range(3):
         for b in range(3):
+            s = 0.0
             for c in range(3):
-                R_e[a, b] += rotation[a, c] * R_d[b, c]
-    phi = log3_kernel(R_e)
-    Rw = np.zeros(3)  # R_e ω_d
-    Rwdot = np.zeros(3)  # R_e ω̇_d
+                s += rotation[a, c] * R_d[b, c]
+            R_e[a, b] = s
+    log3_into(R_e, phi)
     for a in range(3):
+        s, sd = 0.0, 0.0
         for b in range(3):
-            Rw[a] += R_e[a, b] * w_d[b]
-            Rwdot[a] += R_e[a, b] * wdot_d[b]
-    w_e = np.empty(3)
+            s += R_e[a, b] * w_d[b]  # R_e ω_d
+            sd += R_e[a, b] * wdot_d[b]  # R_e ω̇_d
+        Rw[a], Rwdot[a] = s, sd
     for a in range(3):
         w_e[a] = edot[k + a] - Rw[a]  # edot holds J_ω q̇ here
-    A = inv_left_jacobian_kernel(phi)
-    phi_dot = np.zeros(3)
+    inv_left_jacobian_into(phi, A)
     for a in range(3):
+        s = 0.0
         for b in range(3):
-            phi_dot[a] += A[a, b] * w_e[b]
-    A_dot = inv_left_jacobian_dot_kernel(phi, phi_dot)
+            s += A[a, b] * w_e[b]
+        phi_dot[a] = s
+    inv_left_jacobian_dot_into(phi, phi_dot, A_dot)
     # inner = J̇_ω q̇ − [ω_e] R_e ω_d − R_e ω̇_d
-    inner = np.empty(3)
     inner[0] = bias[k] - (w_e[1] * Rw[2] - w_e[2] * Rw[1]) - Rwdot[0]
     inner[1] = bias[k + 1] - (w_e[2] * Rw[0] - w_e[0] * Rw[2]) - Rwdot[1]
     inner[2] = bias[k + 2] - (w_e[0] * Rw[1] - w_e[1] * Rw[0]) - Rwdot[2]
@@ -210,5 +217,6 @@ def error_of(
         Je,
         Jedot,
         bias,
+        np.empty((ERROR_SCRATCH_ROWS, 3)),
     )
     return TaskError(e, edot, Je, Jedot, bias)
