@@ -16,12 +16,15 @@ from typing import Any
 import numba
 import numpy as np
 
+from . import kernel_cache
+
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
 #: Numba's ``njit`` as used throughout the package: cached on disk, no Python objects inside. The fast-math flags
 #: allow reassociating sums (so that dot products vectorise) and fused multiply-adds; they do not assume finite
 #: values (``inf`` and ``NaN`` keep their meaning: torque limits are ``inf`` when absent, NaN must propagate).
 kernel = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
+kernel_cache.refresh()  # before any kernel of the package is loaded from the cache
 
 #: Off-diagonal size, relative to the diagonal, below which a Jacobi rotation is skipped.
 _JACOBI_TOLERANCE = 1e-15
