@@ -159,10 +159,14 @@ def householder(At: FloatArray, U: FloatArray, R: FloatArray) -> None:
 
 
 @kernel
-def apply_q(U: FloatArray, x: FloatArray) -> None:
-    """``x ← Q x = H_0 H_1 … H_(m−1) x`` for the reflectors of :func:`householder`, in place."""
-    m, n = U.shape
-    for k in range(m - 1, -1, -1):
+def apply_q(U: FloatArray, x: FloatArray, count: int) -> None:
+    """``x ← H_0 H_1 … H_(count−1) x`` for the reflectors of :func:`householder`, in place.
+
+    ``count = m`` applies ``Q``; for ``x = e_a`` (a < m) the reflectors after ``H_a`` leave it unchanged (``u_k`` is
+    zero before entry ``k``), so ``count = a + 1`` gives ``Q e_a`` at a fraction of the cost.
+    """
+    n = U.shape[1]
+    for k in range(count - 1, -1, -1):
         s = 0.0
         for i in range(k, n):
             s += U[k, i] * x[i]
@@ -187,7 +191,7 @@ def householder_qr(A: FloatArray, Q: FloatArray, R: FloatArray) -> None:
     for j in range(n):
         for i in range(n):
             column[i] = 1.0 if i == j else 0.0
-        apply_q(U, column)
+        apply_q(U, column, min(j + 1, m))
         for i in range(n):
             Q[i, j] = column[i]
 

@@ -247,7 +247,7 @@ def null_basis(
     for a in range(m):
         for i in range(n):
             column[i] = 1.0 if i == a else 0.0
-        apply_q(U, column)
+        apply_q(U, column, a + 1)  # H_(a+1) … leave e_a unchanged
         for i in range(n):
             Q1t[a, i] = column[i]
     if follow and _polar_align(Q1t, Zt, wide[m + 1 :], narrow):
@@ -256,7 +256,7 @@ def null_basis(
         row = Zt[c]
         for i in range(n):
             row[i] = 1.0 if i == m + c else 0.0
-        apply_q(U, row)
+        apply_q(U, row, m)
     return False
 
 
@@ -278,7 +278,7 @@ def basis_kernel(J: FloatArray, Z: FloatArray, follow: bool, Q: FloatArray, R: F
     for j in range(n):
         for i in range(n):
             column[i] = 1.0 if i == j else 0.0
-        apply_q(U, column)
+        apply_q(U, column, min(j + 1, m))
         for i in range(n):
             Q[i, j] = column[i]
     return follows
