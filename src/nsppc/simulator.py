@@ -319,18 +319,26 @@ class Simulator:
                     q = pin.integrate(model, q, h * v)
             return q, v
         half = 0.5 * h
+        bound = self.disturbances
         if self._vector_space:
             n = q.shape[0]
+            # Without point forces aba is called directly, with the torque of each stage time computed once.
+            direct, data, aba, active = not bound.has_forces, self.data, pin.aba, bound.active
             q2, v2, q3, v3, q4, v4 = self._stages  # stage states: read by aba at once, free again after the call
+            tau_start = tau_mid = tau_end = tau
             for i in range(self.substeps):
                 ts = t + i * h
-                a1 = accel(q, v, tau, ts)
+                if direct and active:
+                    tau_start = tau - bound.joint_torque(ts)
+                    tau_mid = tau - bound.joint_torque(ts + half)
+                    tau_end = tau - bound.joint_torque(ts + h)
+                a1 = aba(model, data, q, v, tau_start) if direct else accel(q, v, tau, ts)
                 _rk4_stage(q, v, v, a1, half, q2, v2)
-                a2 = accel(q2, v2, tau, ts + half)
+                a2 = aba(model, data, q2, v2, tau_mid) if direct else accel(q2, v2, tau, ts + half)
                 _rk4_stage(q, v, v2, a2, half, q3, v3)
-                a3 = accel(q3, v3, tau, ts + half)
+                a3 = aba(model, data, q3, v3, tau_mid) if direct else accel(q3, v3, tau, ts + half)
                 _rk4_stage(q, v, v3, a3, h, q4, v4)
-                a4 = accel(q4, v4, tau, ts + h)
+                a4 = aba(model, data, q4, v4, tau_end) if direct else accel(q4, v4, tau, ts + h)
                 q_next, v_next = np.empty(n), np.empty(n)
                 _rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_next, v_next)
                 q, v = q_next, v_next
@@ -553,10 +561,11 @@ class Simulator:
         if progress is not None:
             progress(0.0)
         bound, limits = self.disturbances, self._bounds()
+        exact = self.measurement_delay == 0 and self.measurement_noise == (0.0, 0.0)  # the controller sees (q, v)
         for k in range(steps):
             t = float(log_t[k])
             if k > 0:  # step 0 uses the measurement the controller was reset with
-                measured = measure(q, v)
+                measured = (q, v) if exact else measure(q, v)
             command = controller.compute(t, measured[0].copy(), measured[1].copy())
             tau_cmd = np.asarray(command.tau, dtype=float)
             if tau_cmd.shape != (nv,):
@@ -572,7 +581,10 @@ class Simulator:
             log_v[k] = v
             log_cmd[k] = tau_cmd
             log_sat[k] = clipped == 1
-            log_d[k] = bound.equivalent_torque(self.model, self.data, q, t) if len(bound) else 0.0
+            if bound.has_forces:
+                log_d[k] = bound.equivalent_torque(self.model, self.data, q, t)
+            else:
+                log_d[k] = bound.joint_torque(t) if bound.active else 0.0
             log_x[k] = self.plant.task_position(q)
             self._record(diagnostics, command.diagnostics, k, steps, t, name)
 
