@@ -161,7 +161,7 @@ class Windows:
     def scale(self, t: float) -> float:
         """The scale in ``[0, 1]`` at time ``t`` [s] (0 if there are no intervals)."""
         best = 0.0
-        for index, (start, stop) in enumerate(self.intervals):  # only the intervals holding t: every stage asks
+        for index, (start, stop) in enumerate(self.intervals):  # asked at every physics stage: test t first
             if start <= t < stop:
                 if self.ramp <= 0.0:
                     return 1.0

@@ -18,8 +18,10 @@ orthonormal, n × m) the Procrustes solution is the polar factor of the projecte
 
     ``Z = W (I − BᵀB)^(−1/2) = W + (W Bᵀ) H B``,  ``H = h(B Bᵀ)``,  ``h(x) = ((1 − x)^(−1/2) − 1) / x``,
 
-an m × m eigenproblem: the cost is O(n m r), never O(n r²) or an r × r SVD. It equals the SVD-and-Procrustes
-basis of :func:`align_basis` (the same polar factor), checked in ``tests/test_nullspace.py``.
+a function of an m × m matrix, summed as its power series for the small turns of a control step and from an
+m × m eigenproblem otherwise: the cost is O(n m r), never O(n r²) or an r × r SVD. It equals the
+SVD-and-Procrustes basis of :func:`align_basis` (the same polar factor), checked in ``tests/test_nullspace.py``
+and ``tests/test_kernels.py``.
 
 Near a singular ``J`` the inverses are damped (damped least squares on the singular values) so that nothing
 becomes infinite; :attr:`Decomposition.damping` reports it.
