@@ -146,3 +146,16 @@ def test_a_warm_started_smallest_singular_value_equals_the_cold_one() -> None:
     singular = R0.copy()
     singular[:, 2] = singular[:, 0] + singular[:, 1]  # rank m − 1, started from the last V
     assert warm_smallest_singular_value(singular, np.empty((m, m)), V) < 1e-12
+
+
+def test_a_command_is_independent_of_later_steps(planar) -> None:  # type: ignore[no-untyped-def]
+    from nsppc import PPCController, PPCParams, Setpoints
+
+    q = np.array([0.5, 1.3, 1.3])
+    controller = PPCController(planar, Setpoints(np.array([planar.task_position(q) + 0.01])), PPCParams())
+    controller.reset(0.0, q, np.zeros(3))
+    first = controller.compute(0.0, q, np.zeros(3))
+    tau, e = first.tau.copy(), np.array(first.diagnostics["e"])
+    controller.compute(1e-3, q + 0.01, np.ones(3))
+    np.testing.assert_array_equal(first.tau, tau)
+    np.testing.assert_array_equal(first.diagnostics["e"], e)

@@ -413,11 +413,13 @@ class PPCController:
         self._scalars = scalars
         self._funnel_rows = narrow[law.FUNNEL_ROWS : law.FUNNEL_ROWS + 3]
         self._Z = wide[2 * n : 2 * n + r].T  # the kernel keeps the basis as rows
-        self._tau = block("tau")
         self._diagnostics = block("diagnostics")
+        start = layout["tau"][0]  # tau and the diagnostics are adjacent blocks: one copy returns both
+        self._output = memory[start : start + n + layout["diagnostics"][1]]
         self._layout = law.diagnostics_layout(n, m)
         self._position_rows = self.robot.position_rows
         self._vector_space = self.robot.is_vector_space
+        self._n = n
         self._margin_index = self._layout["margin"][0]
         self._inside_index = self._layout["inside"][0]
         self._observer_state = self.observer.state
@@ -490,7 +492,8 @@ class PPCController:
             check_measured_state(q, v, t)  # a non-finite measurement makes everything non-finite
         self.basis._previous = self._Z
         self._t_previous = t
-        return Command(self._tau.copy(), Diagnostics(diagnostics.copy(), self._layout))
+        output = self._output.copy()
+        return Command(output[: self._n], Diagnostics(output[self._n :], self._layout))
 
     def _error(
         self, J6: FloatArray, J6dot: FloatArray, placement: FloatArray, v: FloatArray, ref: RefSample

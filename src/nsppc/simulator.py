@@ -308,8 +308,9 @@ class Simulator:
         """
         model, h, accel = self.model, self._h, self._acceleration
         if self.integrator == "euler":
+            undisturbed = not self.disturbances.active
             for i in range(self.substeps):
-                a = accel(q, v, tau, t + i * h)
+                a = pin.aba(model, self.data, q, v, tau) if undisturbed else accel(q, v, tau, t + i * h)
                 if self._vector_space:
                     q_next, v_next = np.empty(q.shape[0]), np.empty(v.shape[0])
                     _euler_step(q, v, a, h, q_next, v_next)
@@ -395,9 +396,11 @@ class Simulator:
             self.plant.check_state(q, v)  # raises with the expected shapes
         if tau_array.shape != (self._nv,):
             raise SimulationError(f"tau must have shape ({self._nv},), got {tau_array.shape}")
-        applied = np.empty(self._nv)
-        if _saturate_kernel(tau_array, self._bounds(), applied) < 0:
-            applied = np.clip(tau_array, -self._bounds(), self._bounds())  # NaN stays NaN: the state blows up
+        applied = tau_array
+        if self.torque_limits is not None:
+            applied = np.empty(self._nv)
+            if _saturate_kernel(tau_array, self._bounds(), applied) < 0:
+                applied = np.clip(tau_array, -self._bounds(), self._bounds())  # NaN stays NaN: the state blows up
         return self._physics(q, v, applied, float(t))
 
     def acceleration(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float = 0.0) -> FloatArray:
