@@ -32,29 +32,6 @@ _JACOBI_SWEEPS = 60
 
 
 @kernel
-def times(A: FloatArray, y: FloatArray) -> FloatArray:
-    """``A y`` (a new array)."""
-    out = np.zeros(A.shape[0])
-    for i in range(A.shape[0]):
-        s = 0.0
-        for j in range(A.shape[1]):
-            s += A[i, j] * y[j]
-        out[i] = s
-    return out
-
-
-@kernel
-def t_times(A: FloatArray, y: FloatArray) -> FloatArray:
-    """``Aᵀ y`` (a new array)."""
-    out = np.zeros(A.shape[1])
-    for i in range(A.shape[0]):
-        yi = y[i]
-        for j in range(A.shape[1]):
-            out[j] += A[i, j] * yi
-    return out
-
-
-@kernel
 def cholesky(A: FloatArray, L: FloatArray) -> bool:
     """Lower Cholesky factor ``L`` of the symmetric matrix ``A`` (only its lower triangle is read).
 
@@ -187,6 +164,13 @@ def householder_qr(A: FloatArray, Q: FloatArray, R: FloatArray) -> None:
     At = np.ascontiguousarray(A.T)
     U = np.empty((m, n))
     householder(At, U, R)
+    form_q(U, Q)
+
+
+@kernel
+def form_q(U: FloatArray, Q: FloatArray) -> None:
+    """The full orthogonal factor ``Q`` (n × n) of the reflectors ``U`` of :func:`householder` (allocates)."""
+    m, n = U.shape
     column = np.empty(n)
     for j in range(n):
         for i in range(n):

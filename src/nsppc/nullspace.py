@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from .linalg import apply_q, householder, kernel, smallest_singular_value, symmetric_eig
+from .linalg import apply_q, form_q, householder, kernel, smallest_singular_value, symmetric_eig
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
@@ -276,13 +276,7 @@ def basis_kernel(J: FloatArray, Z: FloatArray, follow: bool, Q: FloatArray, R: F
     for i in range(n):
         for c in range(n - m):
             Z[i, c] = Zt[c, i]
-    column = np.empty(n)
-    for j in range(n):
-        for i in range(n):
-            column[i] = 1.0 if i == j else 0.0
-        apply_q(U, column, min(j + 1, m))
-        for i in range(n):
-            Q[i, j] = column[i]
+    form_q(U, Q)
     return follows
 
 
