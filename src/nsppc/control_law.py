@@ -19,7 +19,7 @@ finite at a singular ``J`` (``Q₁`` stays orthonormal), and every r-space produ
 and the task terms follow from the same factors: ``M⁻¹ J_eᵀ = Y₁ R``, ``J M⁻¹ Jᵀ = Rᵀ S R``, ``J Jᵀ = Rᵀ R``. So
 ``M`` is only factorized (Cholesky, for the m columns of ``Y₁``), never inverted: no ``computeMinverse``. The cost
 is O(n² m) instead of O(n² r + n r² + r³). All matrices and vectors live in one preallocated ``memory`` vector,
-in rows of width m and n (:func:`memory_layout`): the step allocates nothing but the pose task's rotation terms.
+in rows of width m and n (:func:`memory_layout`): the step allocates only the adaptive observer's one vector.
 """
 
 from __future__ import annotations
