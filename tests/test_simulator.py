@@ -584,3 +584,21 @@ def test_a_continuous_joint_is_not_a_vector_space(tmp_path: Path) -> None:
     assert not simulator._vector_space
     log = simulator.run(zero(3), pin.neutral(robot.model), np.array([0.5, 0.0, 0.0]), duration=0.1)
     assert np.all(np.isfinite(log.q))
+
+
+def test_ppc_holds_a_set_point_on_an_arm_with_a_continuous_joint(tmp_path: Path) -> None:
+    # q has one more entry than v: the posture error comes from pin.difference, not q − q_d.
+    from nsppc import PPCController, PPCParams, Setpoints
+
+    urdf = (Path(__file__).parents[1] / "urdf/planar3/planar3.urdf").read_text()
+    first = urdf.index('type="revolute"')
+    path = tmp_path / "continuous.urdf"
+    path.write_text(urdf[:first] + 'type="continuous"' + urdf[first + len('type="revolute"') :])
+    robot = Robot.from_urdf(path, "ee", "xy", gravity=[0.0, -9.81, 0.0])
+    assert not robot.is_vector_space
+    q0 = robot.integrate(pin.neutral(robot.model), np.array([0.5, 1.3, 1.3]))
+    target = robot.task_position(q0) + np.array([0.01, -0.01])
+    controller = PPCController(robot, Setpoints(np.array([target]), move_time=0.5, hold_time=0.5), PPCParams())
+    log = Simulator(robot, dt=1e-3).run(controller, q0, np.zeros(3), duration=1.0)
+    assert np.all(log.diagnostics["inside"] == 1.0)
+    assert np.linalg.norm(log.x[-1] - target) < 1e-3
