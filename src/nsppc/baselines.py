@@ -108,6 +108,21 @@ def _plan_from(robot: Robot, reference: Reference, t: float, terms: Terms) -> Pl
     return reference.plan(t, terms.x, rotation)
 
 
+def _measured(
+    controller: str, robot: Robot, plan: Plan | None, t: float, q: FloatArray, v: FloatArray
+) -> tuple[Terms, TaskError]:
+    """The terms and the task error of a measured state: what every baseline's ``compute`` starts with.
+
+    Raises:
+        ControllerError: ``controller`` was not reset, or the measured state is not finite.
+    """
+    if plan is None:
+        raise ControllerError(f"{controller}.compute called before reset")
+    check_measured_state(q, v, t)
+    terms = robot.terms(q, v)
+    return terms, task_error(terms, plan.sample(t))
+
+
 def _posture_gains(
     robot: Robot, posture: FloatArray, frequency: float, damping: float
 ) -> tuple[FloatArray, FloatArray]:
@@ -231,11 +246,7 @@ class PIDTaskController:
         Raises:
             ControllerError: Not reset, ``t`` before the reference starts, or the measured state is not finite.
         """
-        if self.plan is None:
-            raise ControllerError("PIDTaskController.compute called before reset")
-        check_measured_state(q, v, t)
-        terms = self.robot.terms(q, v)
-        err = task_error(terms, self.plan.sample(t))
+        terms, err = _measured("PIDTaskController", self.robot, self.plan, t, q, v)
         if self.clock.advance(t):
             self.integral = np.zeros(self.robot.task_dim)  # the integral restarts at each new set point
         elif self._t_previous is not None:
@@ -389,11 +400,7 @@ class PIDJointController:
         Raises:
             ControllerError: Not reset, ``t`` before the reference starts, or the measured state is not finite.
         """
-        if self.plan is None:
-            raise ControllerError("PIDJointController.compute called before reset")
-        check_measured_state(q, v, t)
-        terms = self.robot.terms(q, v)
-        err: TaskError = task_error(terms, self.plan.sample(t))
+        terms, err = _measured("PIDJointController", self.robot, self.plan, t, q, v)
         started = self.clock.advance(t)
         q_ref, v_ref = self.joint_reference(t, self.clock.segment)
         q_error = self.robot.difference(q, q_ref)
@@ -481,12 +488,8 @@ class ImpedanceController:
         Raises:
             ControllerError: Not reset, ``t`` before the reference starts, or the measured state is not finite.
         """
-        if self.plan is None:
-            raise ControllerError("ImpedanceController.compute called before reset")
-        check_measured_state(q, v, t)
+        terms, err = _measured("ImpedanceController", self.robot, self.plan, t, q, v)
         p = self.params
-        terms = self.robot.terms(q, v)
-        err = task_error(terms, self.plan.sample(t))
         self.clock.advance(t)
         dec = self.basis.decompose(terms.M, terms.Minv, terms.C + terms.C.T, err.J, err.Jdot, terms.v)
         w, zeta = p.frequency, p.damping
