@@ -7,24 +7,13 @@ from pathlib import Path
 import pytest
 import yaml
 
-from conftest import ROOT
+from conftest import PLANAR_CONFIG, ROOT
 from nsppc import ConfigError, PPCParams
 from nsppc.config import load_config, parse_config
 from nsppc.experiment import build_scenario
 
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
-BASE = {
-    "robot": {
-        "urdf": str(ROOT / "urdf/planar3/planar3.urdf"),
-        "ee_frame": "ee",
-        "task": "xy",
-        "x0": [0.4, 2.0],
-        "q_guess": [0.5, 1.3, 1.3],
-        "gravity": [0.0, -9.81, 0.0],
-    },
-    "controller": {"type": "ppc"},
-    "reference": {"setpoints": [[0.3, 2.1]], "move_time": 1.0, "hold_time": 0.5},
-}
+BASE = PLANAR_CONFIG
 
 
 def with_changes(path: str, value: object) -> dict:  # type: ignore[type-arg]

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import PLANAR_URDF, ROOT
+from conftest import PLANAR_CONFIG, PLANAR_URDF, ROOT
 from nsppc import ConfigError
 from nsppc.cli import build_parser, main
 from nsppc.config import load_config, parse_config
@@ -168,18 +168,7 @@ def test_copy_scales_each_body_by_its_own_factor(planar: Robot) -> None:
         planar.copy(mass_scales=[1.0, float("inf"), 1.0])
 
 
-BASE: dict[str, Any] = {
-    "robot": {
-        "urdf": str(PLANAR_URDF),
-        "ee_frame": "ee",
-        "task": "xy",
-        "x0": [0.4, 2.0],
-        "q_guess": [0.5, 1.3, 1.3],
-        "gravity": [0.0, -9.81, 0.0],
-    },
-    "controller": {"type": "ppc"},
-    "reference": {"setpoints": [[0.3, 2.1]], "move_time": 1.0, "hold_time": 0.5},
-}
+BASE = PLANAR_CONFIG
 
 
 def with_simulation(**simulation: object) -> dict[str, Any]:
