@@ -419,7 +419,7 @@ class Robot:
         ``computeCoriolisMatrix`` (which also leaves the joint Jacobians and their time variation in ``Data``),
         ``crba`` (M), ``computeGeneralizedGravity`` (g; ``C q̇ + g`` is ``C`` times ``q̇`` plus it, cheaper than
         ``nonLinearEffects``) and the end-effector frame's placement, Jacobian and Jacobian time variation
-        (world-aligned): on the Panda 1.6 µs cheaper than ``computeAllTerms`` followed by ``computeCoriolisMatrix``
+        (world-aligned): on the Panda about 1.5 µs cheaper than ``computeAllTerms`` and ``computeCoriolisMatrix``
         (``getCoriolisMatrix`` after ``computeAllTerms`` is not the Coriolis matrix), with the same results
         (``tests/test_robot.py``). No inverse of ``M``: the control step factorizes it (a Cholesky factor is
         cheaper than ``computeMinverse`` and serves every product it needs).
