@@ -89,6 +89,42 @@ def test_windows_take_the_largest_scale_and_normalise_intervals() -> None:
     assert Windows(((0.0, 1.0),)) == Windows(((0.0, 1.0),))
 
 
+_PROFILES = (
+    Window(1.0, 2.0),
+    Window(1.0, 3.0, ramp=0.5),
+    Window(1.0, 1.6, ramp=0.5),  # the edges meet: no plateau
+    Window(0.5),
+    Windows(((0.0, 1.0), (0.5, 2.0), (3.0, 4.0))),
+    Windows(((0.0, 1.0), (2.0, 3.0)), ramp=0.2),
+    Windows(()),
+)
+
+
+@pytest.mark.parametrize("profile", _PROFILES)
+def test_steady_span_holds_the_scale_of_its_time(profile: Window | Windows) -> None:
+    rng = np.random.default_rng(3)
+    edges = [0.0, 0.5, 1.0, 1.2, 1.5, 1.6, 2.0, 2.5, 2.8, 3.0, 4.0]
+    for t in [*rng.uniform(-1.0, 5.0, 300), *edges, *(np.nextafter(e, -math.inf) for e in edges)]:
+        lo, hi = profile.steady_span(float(t))
+        if lo == hi:
+            assert lo == t  # on a ramp: steady only at t
+            continue
+        assert lo <= t < hi
+        inside = np.linspace(max(lo, -10.0), min(hi, 10.0), 41)[:-1]
+        assert all(profile.scale(float(s)) == profile.scale(float(t)) for s in inside)
+
+
+def test_kept_joint_torque_equals_a_fresh_evaluation_in_any_order(planar: Robot) -> None:
+    disturbances = [JointTorque([1.0, 2.0, 3.0], Windows(((0.5, 1.5), (2.0, 3.0)))),
+                    JointTorque([0.0, -4.0, 1.0], Window(1.0, 2.5, ramp=0.3))]  # fmt: skip
+    bound = bind_disturbances(disturbances, planar)
+    times = np.random.default_rng(5).uniform(0.0, 3.5, 400)
+    times = np.concatenate([times, np.sort(times), np.arange(0.0, 3.5, 0.25)])
+    for t in times:
+        expected = sum(d.torque * d.window.scale(float(t)) for d in disturbances)
+        np.testing.assert_array_equal(bound.joint_torque(float(t)), expected)
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
