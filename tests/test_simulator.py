@@ -222,6 +222,20 @@ def test_logged_point_force_disturbance_matches_disturbance_torque(panda: Robot)
     assert np.array_equal(log.tau_d[12:], np.zeros((8, 7)))
 
 
+def test_plant_acceleration_under_a_point_force_equals_its_joint_torque_equivalent(panda: Robot) -> None:
+    # The simulator's aba runs in Pinocchio's world convention; fext must still act as the local wrench it is.
+    push = PointForce("panda_link5", [0.05, 0.02, 0.1], [10.0, -20.0, 5.0], [1.0, 2.0, 3.0])
+    sim = Simulator(panda, dt=1e-3, disturbances=[push])
+    reference = panda.model.createData()
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        q, v, tau = rng.uniform(-1.5, 1.5, 7), rng.normal(size=7), rng.normal(size=7) * 5.0
+        tau_d = sim.disturbance_torque(q, 0.0)
+        assert np.abs(tau_d).max() > 1.0
+        expected = pin.aba(panda.model, reference, q, v, tau - tau_d)  # default (local) convention
+        np.testing.assert_allclose(sim.acceleration(q, v, tau, 0.0), expected, rtol=1e-9, atol=1e-9)
+
+
 # ---------------------------------------------------------------------- saturation
 
 
@@ -571,6 +585,23 @@ def test_vector_space_physics_equals_the_manifold_physics(planar: Robot, integra
     b = general.run(zero(3), q0, v0, duration=0.5)
     np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-13)
     np.testing.assert_allclose(a.v, b.v, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "euler"])
+@pytest.mark.parametrize("vector_space", [True, False])
+@pytest.mark.parametrize("push", [False, True])
+def test_logged_task_position_is_that_of_the_logged_configuration(
+    planar: Robot, integrator: str, vector_space: bool, push: bool
+) -> None:
+    # The log reads x from the joint placements the physics' first aba leaves behind: it must be x(q) of its row.
+    disturbances: list[Disturbance] = [JointTorque(np.array([1.0, -2.0, 0.5]), Window(0.05, 0.2))]
+    if push:
+        disturbances.append(PointForce("link3", [0.2, 0.0, 0.0], [0.0, 30.0, 0.0], window=Window(0.1, 0.3)))
+    sim = Simulator(planar, dt=0.01, physics_dt=0.005, integrator=integrator, disturbances=disturbances)  # type: ignore[arg-type]
+    sim._vector_space = vector_space
+    log = sim.run(zero(3), np.array([0.2, -0.4, 0.6]), np.array([1.0, 0.5, -1.0]), duration=0.4)
+    assert np.ptp(log.x, axis=0).min() > 1e-2  # it moved
+    np.testing.assert_allclose(log.x, np.array([planar.task_position(q) for q in log.q]), rtol=0, atol=1e-14)
 
 
 def test_a_continuous_joint_is_not_a_vector_space(tmp_path: Path) -> None:

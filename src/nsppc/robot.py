@@ -424,6 +424,9 @@ class Robot:
         (``tests/test_robot.py``). No inverse of ``M``: the control step factorizes it (a Cholesky factor is
         cheaper than ``computeMinverse`` and serves every product it needs).
 
+        ``crba`` runs in Pinocchio's world convention: the same matrix, in half the time on a 50-joint chain
+        (15.0 → 7.4 µs; 20 joints 3.0 → 2.3 µs) for 0.08 µs more on the planar arm and the Panda (measured).
+
         Args:
             q: Configuration ``(nq,)``.
             v: Velocity ``(nv,)``.
@@ -437,7 +440,7 @@ class Robot:
         model, data, fid = self.model, self.data, self.frame_id
         C = pin.computeCoriolisMatrix(model, data, q, v)
         return (
-            pin.crba(model, data, q),
+            pin.crba(model, data, q, pin.Convention.WORLD),
             C,
             pin.computeGeneralizedGravity(model, data, q),
             pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED),

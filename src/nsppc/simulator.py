@@ -34,6 +34,7 @@ from .simlog import MetaValue, SimLog
 __all__ = ["INTEGRATORS", "IntegratorName", "Simulator"]
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
+BoolArray = np.ndarray[Any, np.dtype[np.bool_]]
 IntegratorName = Literal["rk4", "euler"]
 INTEGRATORS: tuple[str, ...] = get_args(IntegratorName)
 
@@ -41,6 +42,9 @@ INTEGRATORS: tuple[str, ...] = get_args(IntegratorName)
 _RATIO_TOL = 1e-9
 #: Number of progress reports over a run (at most).
 _PROGRESS_REPORTS = 100
+#: Pinocchio's convention for ``aba``: the world one gives the same accelerations (to 1e-12 relative) 7 to 15 %
+#: faster than the default local one on the planar arm, the Panda and 20- and 50-joint chains (measured).
+_WORLD = pin.Convention.WORLD
 #: Keys of the diagnostics store that hold the row table of :class:`Diagnostics` and its layout (not logged).
 _TABLE, _LAYOUT = "\0table", "\0layout"
 
@@ -77,48 +81,93 @@ def _state_kernel(q: FloatArray, v: FloatArray, max_speed: float) -> int:
 
 
 @kernel
-def _euler_step(q: FloatArray, v: FloatArray, a: FloatArray, h: float, q_out: FloatArray, v_out: FloatArray) -> None:
-    """A semi-implicit Euler step on a vector space: ``v ← v + h a``, then ``q ← q + h v``."""
+def _log_step(
+    k: int,
+    q: FloatArray,
+    v: FloatArray,
+    tau_cmd: FloatArray,
+    disturbance: FloatArray,
+    limits: FloatArray,
+    log_q: FloatArray,
+    log_v: FloatArray,
+    log_cmd: FloatArray,
+    log_d: FloatArray,
+    log_tau: FloatArray,
+    log_saturated: BoolArray,
+) -> int:
+    """Write row ``k`` of a run's log: the state, the command, the disturbance and the saturated torque.
+
+    One compiled call instead of six NumPy row assignments (about 0.18 µs each).
+
+    Returns:
+        The :func:`_saturate_kernel` code of the command (−1: not finite; the torque row is then incomplete).
+    """
+    for i in range(q.shape[0]):
+        log_q[k, i] = q[i]
+    for i in range(v.shape[0]):
+        log_v[k, i] = v[i]
+        log_cmd[k, i] = tau_cmd[i]
+        log_d[k, i] = disturbance[i]
+    clipped = _saturate_kernel(tau_cmd, limits, log_tau[k])
+    log_saturated[k] = clipped == 1
+    return clipped
+
+
+@kernel
+def _euler_step(
+    q: FloatArray, v: FloatArray, a: FloatArray, h: float, max_speed: float, q_out: FloatArray, v_out: FloatArray
+) -> int:
+    """A semi-implicit Euler step on a vector space: ``v ← v + h a``, then ``q ← q + h v``.
+
+    Returns:
+        The new state's :func:`_state_kernel` code (0: finite and within ``max_speed``).
+    """
     for i in range(q.shape[0]):
         v_out[i] = v[i] + h * a[i]
         q_out[i] = q[i] + h * v_out[i]
+    return _state_kernel(q_out, v_out, max_speed)
 
 
 @kernel
 def _rk4_stage(
-    q: FloatArray,
-    v: FloatArray,
-    velocity: FloatArray,
-    acceleration: FloatArray,
-    step: float,
-    q_out: FloatArray,
-    v_out: FloatArray,
+    q: FloatArray, v: FloatArray, stages: FloatArray, acceleration: FloatArray, stage: int, h: float
 ) -> None:
-    """An RK4 stage state on a vector space: ``q + step · velocity`` and ``v + step · acceleration``."""
+    """The state of RK4 stage ``stage + 1`` on a vector space, from stage ``stage``'s velocity and acceleration.
+
+    ``stages`` holds the stage states as rows ``q₂, v₂, q₃, v₃, q₄, v₄``; stage 1's velocity is ``v``. Stages
+    2 and 3 are half a step ``h`` [s] from ``(q, v)``, stage 4 a whole step.
+    """
+    row = 2 * (stage - 1)  # where the new stage's q goes; its v goes in the next row
+    step = h if stage == 3 else 0.5 * h
     for i in range(q.shape[0]):
-        q_out[i] = q[i] + step * velocity[i]
-        v_out[i] = v[i] + step * acceleration[i]
+        velocity = v[i] if stage == 1 else stages[row - 1, i]
+        stages[row, i] = q[i] + step * velocity
+        stages[row + 1, i] = v[i] + step * acceleration[i]
 
 
 @kernel
 def _rk4_combine(
     q: FloatArray,
     v: FloatArray,
-    v2: FloatArray,
-    v3: FloatArray,
-    v4: FloatArray,
+    stages: FloatArray,
     a1: FloatArray,
     a2: FloatArray,
     a3: FloatArray,
     a4: FloatArray,
     h: float,
+    max_speed: float,
     q_out: FloatArray,
     v_out: FloatArray,
-) -> None:
-    """The RK4 step on a vector space from the stage velocities and accelerations (stage 1's velocity is ``v``)."""
+) -> int:
+    """The RK4 step on a vector space from the stage velocities (rows 1, 3, 5 of ``stages``) and accelerations.
+
+    Returns:
+        The new state's :func:`_state_kernel` code (0: finite and within ``max_speed``).
+    """
     for i in range(v.shape[0]):
-        q_out[i] = q[i] + (h / 6.0) * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
+        q_out[i] = q[i] + (h / 6.0) * (v[i] + 2.0 * stages[1, i] + 2.0 * stages[3, i] + stages[5, i])
         v_out[i] = v[i] + (h / 6.0) * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
+    return _state_kernel(q_out, v_out, max_speed)
 
 
 def _positive_time(value: object, name: str) -> float:
@@ -217,7 +266,9 @@ class Simulator:
         self.torque_limits, self._limits_name = self._check_limits(torque_limits)
         self._no_limits = np.full(self.plant.nv, np.inf)
         self._vector_space = self.plant.is_vector_space
-        self._stages = np.empty((6, self.plant.nv))
+        self._stages = np.empty((6, self.plant.nv))  # RK4 stage states on a vector space: q₂, v₂, q₃, v₃, q₄, v₄
+        self._stage_rows = tuple(self._stages)
+        self._frame_id = self.plant.frame_id
         try:
             max_speed = float(max_speed)
         except (TypeError, ValueError):
@@ -289,65 +340,107 @@ class Simulator:
         """Joint acceleration under the applied torque ``tau`` and the disturbances at ``(q, t)``."""
         model, data, bound = self.model, self.data, self.disturbances
         if not bound.active:
-            return pin.aba(model, data, q, v, tau)  # a new array
+            return pin.aba(model, data, q, v, tau, _WORLD)  # a new array
         if not bound.has_forces:
-            return pin.aba(model, data, q, v, tau - bound.joint_torque(t))
+            return pin.aba(model, data, q, v, tau - bound.joint_torque(t), _WORLD)
         pin.forwardKinematics(model, data, q)
         tau_joint, fext = bound.terms(data, t)
         if fext is None:
-            return pin.aba(model, data, q, v, tau - tau_joint)  # a new array
-        return pin.aba(model, data, q, v, tau - tau_joint, fext)
+            return pin.aba(model, data, q, v, tau - tau_joint, _WORLD)  # a new array
+        return pin.aba(model, data, q, v, tau - tau_joint, fext, _WORLD)
 
-    def _physics(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float) -> tuple[FloatArray, FloatArray]:
+    def _physics(
+        self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float, position: FloatArray | None = None
+    ) -> tuple[FloatArray, FloatArray, int]:
         """Integrate one control period under the held torque ``tau`` (no saturation).
 
         On a configuration space that is a vector space (every joint revolute or prismatic: ``pin.integrate`` is
         ``q + dq``, checked at construction) the stage arithmetic runs in one compiled call per stage, writing
         into preallocated arrays, instead of NumPy operations (about 0.6 µs each on small arrays) and
-        ``pin.integrate`` calls; the result is the same (``tests/test_simulator.py``).
+        ``pin.integrate`` calls; the result is the same (``tests/test_simulator.py``). Without point forces
+        ``aba`` is called directly, with the torque of each stage time formed once (once per period while the
+        joint-torque disturbance is steady).
+
+        ``aba`` in the world convention leaves the joint placements of the state it was called at in ``Data``: the
+        task position at ``q`` is read there after the first stage (0.7 µs instead of 1.8 µs with its own
+        forward kinematics on the planar arm).
+
+        Args:
+            q: Configuration at ``t``.
+            v: Velocity at ``t``.
+            tau: Applied torque [N m].
+            t: Time [s].
+            position: If given, receives the task position at ``q`` [m].
+
+        Returns:
+            ``(q, v)`` at ``t + dt`` (new arrays) and their :func:`_state_kernel` code (0: finite and within
+            ``max_speed``).
         """
-        model, h, accel = self.model, self._h, self._acceleration
+        model, data, h, accel, bound = self.model, self.data, self._h, self._acceleration, self.disturbances
+        direct, active, aba, world = not bound.has_forces, bound.active, pin.aba, _WORLD
+        max_speed = self.max_speed
+        if not self._vector_space:
+            return self._manifold_physics(q, v, tau, t, position)
+        n = q.shape[0]
+        status = 0
         if self.integrator == "euler":
-            undisturbed = not self.disturbances.active
-            for i in range(self.substeps):
-                a = pin.aba(model, self.data, q, v, tau) if undisturbed else accel(q, v, tau, t + i * h)
-                if self._vector_space:
-                    q_next, v_next = np.empty(q.shape[0]), np.empty(v.shape[0])
-                    _euler_step(q, v, a, h, q_next, v_next)
-                    q, v = q_next, v_next
-                else:
-                    v = v + h * a
-                    q = pin.integrate(model, q, h * v)
-            return q, v
-        half = 0.5 * h
-        bound = self.disturbances
-        if self._vector_space:
-            n = q.shape[0]
-            # Without point forces aba is called directly, with the torque of each stage time computed once.
-            direct, data, aba, active = not bound.has_forces, self.data, pin.aba, bound.active
-            q2, v2, q3, v3, q4, v4 = self._stages  # stage states: read by aba at once, free again after the call
-            tau_start = tau_mid = tau_end = tau
             for i in range(self.substeps):
                 ts = t + i * h
-                if direct and active:
-                    tau_start = tau - bound.joint_torque(ts)
-                    tau_mid = tau - bound.joint_torque(ts + half)
-                    tau_end = tau - bound.joint_torque(ts + h)
-                a1 = aba(model, data, q, v, tau_start) if direct else accel(q, v, tau, ts)
-                _rk4_stage(q, v, v, a1, half, q2, v2)
-                a2 = aba(model, data, q2, v2, tau_mid) if direct else accel(q2, v2, tau, ts + half)
-                _rk4_stage(q, v, v2, a2, half, q3, v3)
-                a3 = aba(model, data, q3, v3, tau_mid) if direct else accel(q3, v3, tau, ts + half)
-                _rk4_stage(q, v, v3, a3, h, q4, v4)
-                a4 = aba(model, data, q4, v4, tau_end) if direct else accel(q4, v4, tau, ts + h)
+                if direct:
+                    a = aba(model, data, q, v, tau - bound.joint_torque(ts) if active else tau, world)
+                else:
+                    a = accel(q, v, tau, ts)
+                if i == 0 and position is not None:
+                    self._read_position(position)
                 q_next, v_next = np.empty(n), np.empty(n)
-                _rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_next, v_next)
+                status = _euler_step(q, v, a, h, max_speed, q_next, v_next)
                 q, v = q_next, v_next
-            return q, v
+            return q, v, status
+        half, stages = 0.5 * h, self._stages
+        q2, v2, q3, v3, q4, v4 = self._stage_rows  # read by aba at once, free again after the call
+        tau_start = tau_mid = tau_end = tau
+        for i in range(self.substeps):
+            ts = t + i * h
+            if direct and active:
+                d_start, d_mid = bound.joint_torque(ts), bound.joint_torque(ts + half)
+                d_end = bound.joint_torque(ts + h)
+                tau_start = tau - d_start
+                tau_mid = tau_start if d_mid is d_start else tau - d_mid  # the same array while the torque is steady
+                tau_end = tau_mid if d_end is d_mid else tau - d_end
+            a1 = aba(model, data, q, v, tau_start, world) if direct else accel(q, v, tau, ts)
+            if i == 0 and position is not None:
+                self._read_position(position)
+            _rk4_stage(q, v, stages, a1, 1, h)
+            a2 = aba(model, data, q2, v2, tau_mid, world) if direct else accel(q2, v2, tau, ts + half)
+            _rk4_stage(q, v, stages, a2, 2, h)
+            a3 = aba(model, data, q3, v3, tau_mid, world) if direct else accel(q3, v3, tau, ts + half)
+            _rk4_stage(q, v, stages, a3, 3, h)
+            a4 = aba(model, data, q4, v4, tau_end, world) if direct else accel(q4, v4, tau, ts + h)
+            q_next, v_next = np.empty(n), np.empty(n)
+            status = _rk4_combine(q, v, stages, a1, a2, a3, a4, h, max_speed, q_next, v_next)
+            q, v = q_next, v_next
+        return q, v, status
+
+    def _manifold_physics(
+        self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float, position: FloatArray | None
+    ) -> tuple[FloatArray, FloatArray, int]:
+        """:meth:`_physics` on a configuration manifold: the stages step with ``pin.integrate``."""
+        model, h, accel = self.model, self._h, self._acceleration
+        if self.integrator == "euler":
+            for i in range(self.substeps):
+                a = accel(q, v, tau, t + i * h)
+                if i == 0 and position is not None:
+                    self._read_position(position)
+                v = v + h * a
+                q = pin.integrate(model, q, h * v)
+            return q, v, _state_kernel(q, v, self.max_speed)
+        half = 0.5 * h
         for i in range(self.substeps):
             ts = t + i * h
             v1 = v
             a1 = accel(q, v1, tau, ts)
+            if i == 0 and position is not None:
+                self._read_position(position)
             v2 = v + half * a1
             a2 = accel(pin.integrate(model, q, half * v1), v2, tau, ts + half)
             v3 = v + half * a2
@@ -356,7 +449,11 @@ class Simulator:
             a4 = accel(pin.integrate(model, q, h * v3), v4, tau, ts + h)
             q = pin.integrate(model, q, (h / 6.0) * (v1 + 2.0 * v2 + 2.0 * v3 + v4))
             v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        return q, v
+        return q, v, _state_kernel(q, v, self.max_speed)
+
+    def _read_position(self, out: FloatArray) -> None:
+        """The task position of the joint placements in ``Data`` (left there by ``aba``) into ``out`` [m]."""
+        out[:] = pin.updateFramePlacement(self.model, self.data, self._frame_id).translation[: out.shape[0]]
 
     def saturate(self, tau: FloatArray) -> tuple[FloatArray, bool]:
         """Clip a torque to the torque limits.
@@ -401,7 +498,8 @@ class Simulator:
             applied = np.empty(self._nv)
             if _saturate_kernel(tau_array, self._bounds(), applied) < 0:
                 applied = np.clip(tau_array, -self._bounds(), self._bounds())  # NaN stays NaN: the state blows up
-        return self._physics(q, v, applied, float(t))
+        q, v, _ = self._physics(q, v, applied, float(t))
+        return q, v
 
     def acceleration(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float = 0.0) -> FloatArray:
         """The plant's joint acceleration ``q̈`` at ``(q, v)`` under ``tau`` (unsaturated) and disturbances.
@@ -435,8 +533,7 @@ class Simulator:
     # ------------------------------------------------------------------ runs
 
     def _divergence(self, q: FloatArray, v: FloatArray, t: float) -> tuple[str, str] | None:
-        if _state_kernel(q, v, self.max_speed) == 0:
-            return None
+        """The diverged quantity (``"q"`` or ``"v"``) and a message naming the time and cause, or ``None``."""
         if not np.all(np.isfinite(q)):
             return "q", f"q not finite at t={t:.6g} s"
         if not np.all(np.isfinite(v)):
@@ -563,8 +660,10 @@ class Simulator:
         every = max(1, steps // _PROGRESS_REPORTS)
         if progress is not None:
             progress(0.0)
-        bound, limits = self.disturbances, self._bounds()
+        bound, limits, zero = self.disturbances, self._bounds(), np.zeros(nv)
         exact = self.measurement_delay == 0 and self.measurement_noise == (0.0, 0.0)  # the controller sees (q, v)
+        table: np.ndarray[Any, Any] | None = None  # the diagnostics' row table, when they come as Diagnostics
+        layout = None
         for k in range(steps):
             t = float(log_t[k])
             if k > 0:  # step 0 uses the measurement the controller was reset with
@@ -575,24 +674,22 @@ class Simulator:
                 raise SimulationError(
                     f"controller {name} returned tau of shape {tau_cmd.shape} at t={t:.6g} s; expected ({nv},)"
                 )
-            tau = log_tau[k]
-            clipped = _saturate_kernel(tau_cmd, limits, tau)
-            if clipped < 0:
+            if bound.has_forces:
+                disturbance = bound.equivalent_torque(self.model, self.data, q, t)
+            else:
+                disturbance = bound.joint_torque(t) if bound.active else zero
+            if _log_step(k, q, v, tau_cmd, disturbance, limits, log_q, log_v, log_cmd, log_d, log_tau, log_sat) < 0:
                 message = f"tau not finite at t={t:.6g} s (controller {name}: {tau_cmd.tolist()})"
                 raise SimulationDiverged(message, time=t, quantity="tau", log=make_log(k, message))
-            log_q[k] = q
-            log_v[k] = v
-            log_cmd[k] = tau_cmd
-            log_sat[k] = clipped == 1
-            if bound.has_forces:
-                log_d[k] = bound.equivalent_torque(self.model, self.data, q, t)
+            values = command.diagnostics
+            if table is not None and type(values) is Diagnostics and values.layout is layout:
+                table[k] = values.vector
             else:
-                log_d[k] = bound.joint_torque(t) if bound.active else 0.0
-            log_x[k] = self.plant.task_position(q)
-            self._record(diagnostics, command.diagnostics, k, steps, t, name)
+                self._record(diagnostics, values, k, steps, t, name)
+                table, layout = diagnostics.get(_TABLE), diagnostics.get(_LAYOUT)
 
-            q, v = self._physics(q, v, tau, t)
-            found = self._divergence(q, v, t + self.dt)
+            q, v, state = self._physics(q, v, log_tau[k], t, log_x[k])
+            found = None if state == 0 else self._divergence(q, v, t + self.dt)
             if found is not None:
                 quantity, message = found
                 raise SimulationDiverged(message, time=t + self.dt, quantity=quantity, log=make_log(k + 1, message))
