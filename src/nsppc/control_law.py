@@ -33,6 +33,7 @@ from .funnel import bounds_kernel, rho_kernel, transform_kernel
 from .linalg import (
     cholesky,
     cholesky_solve,
+    inline_kernel,
     kernel,
     spd_inverse,
     symmetric_eig,
@@ -124,19 +125,19 @@ def memory_layout(n: int, m: int) -> dict[str, tuple[int, int]]:
     return layout
 
 
-@kernel
+@inline_kernel
 def _rows(A: FloatArray, start: int, count: int) -> tuple[FloatArray, int]:
     """Rows ``start … start + count − 1`` of ``A`` (a view) and the next free row."""
     return A[start : start + count], start + count
 
 
-@kernel
+@inline_kernel
 def _row(A: FloatArray, start: int) -> tuple[FloatArray, int]:
     """Row ``start`` of ``A`` (a view) and the next free row."""
     return A[start], start + 1
 
 
-@kernel
+@inline_kernel
 def _sym_times(A: FloatArray, y: FloatArray, out: FloatArray) -> None:
     """``out = A y`` for a symmetric ``A``, read by columns (contiguous for Pinocchio's column-major matrices)."""
     n = y.shape[0]
@@ -147,7 +148,7 @@ def _sym_times(A: FloatArray, y: FloatArray, out: FloatArray) -> None:
         out[i] = s
 
 
-@kernel
+@inline_kernel
 def _rows_times(A: FloatArray, y: FloatArray, out: FloatArray) -> None:
     """``out = A y`` along the rows of ``A``."""
     for i in range(A.shape[0]):
@@ -157,7 +158,7 @@ def _rows_times(A: FloatArray, y: FloatArray, out: FloatArray) -> None:
         out[i] = s
 
 
-@kernel
+@inline_kernel
 def _rows_t_times(A: FloatArray, y: FloatArray, out: FloatArray) -> None:
     """``out = Aᵀ y`` along the rows of ``A``."""
     for j in range(A.shape[1]):

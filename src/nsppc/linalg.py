@@ -24,6 +24,11 @@ FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 #: allow reassociating sums (so that dot products vectorise) and fused multiply-adds; they do not assume finite
 #: values (``inf`` and ``NaN`` keep their meaning: torque limits are ``inf`` when absent, NaN must propagate).
 kernel = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
+#: The same for small kernels that the control step calls: Numba inlines them into their callers (at its IR level).
+#: A call between compiled functions passes each array as a struct of several words, which costs more than these
+#: kernels' work; inlining them took the planar arm's control step from 3.75 to 3.09 µs in-kernel, for about 12 s
+#: more compiling into an empty cache (measured; inlining every kernel saved 0.2 µs more for two more minutes).
+inline_kernel = numba.njit(cache=True, nogil=True, inline="always", fastmath={"reassoc", "contract", "nsz", "arcp"})
 kernel_cache.refresh()  # before any kernel of the package is loaded from the cache
 
 #: Off-diagonal size, relative to the diagonal, below which a Jacobi rotation is skipped.
@@ -31,7 +36,7 @@ _JACOBI_TOLERANCE = 1e-15
 _JACOBI_SWEEPS = 60
 
 
-@kernel
+@inline_kernel
 def cholesky(A: FloatArray, L: FloatArray) -> bool:
     """Lower Cholesky factor ``L`` of the symmetric matrix ``A`` (only its lower triangle is read).
 
@@ -57,7 +62,7 @@ def cholesky(A: FloatArray, L: FloatArray) -> bool:
     return True
 
 
-@kernel
+@inline_kernel
 def cholesky_solve(L: FloatArray, b: FloatArray, out: FloatArray) -> None:
     """``out = (L Lᵀ)⁻¹ b`` for a lower Cholesky factor ``L`` (``out`` may be ``b``).
 
@@ -76,7 +81,7 @@ def cholesky_solve(L: FloatArray, b: FloatArray, out: FloatArray) -> None:
             out[k] -= L[i, k] * x
 
 
-@kernel
+@inline_kernel
 def spd_inverse(L: FloatArray, out: FloatArray, column: FloatArray) -> None:
     """``out = (L Lᵀ)⁻¹``, exactly symmetric, from a lower Cholesky factor; ``column`` is scratch ``(n,)``."""
     n = L.shape[0]
@@ -91,7 +96,7 @@ def spd_inverse(L: FloatArray, out: FloatArray, column: FloatArray) -> None:
             out[i, j] = out[j, i]
 
 
-@kernel
+@inline_kernel
 def householder(At: FloatArray, U: FloatArray, R: FloatArray) -> None:
     """Householder QR ``A = Q [R; 0]`` of a tall ``A`` (n × m, n >= m), handed transposed and overwritten.
 
@@ -135,7 +140,7 @@ def householder(At: FloatArray, U: FloatArray, R: FloatArray) -> None:
             R[k, j] = 0.0
 
 
-@kernel
+@inline_kernel
 def apply_q(U: FloatArray, x: FloatArray, count: int) -> None:
     """``x ← H_0 H_1 … H_(count−1) x`` for the reflectors of :func:`householder`, in place.
 
@@ -167,7 +172,7 @@ def householder_qr(A: FloatArray, Q: FloatArray, R: FloatArray) -> None:
     form_q(U, Q)
 
 
-@kernel
+@inline_kernel
 def form_q(U: FloatArray, Q: FloatArray) -> None:
     """The full orthogonal factor ``Q`` (n × n) of the reflectors ``U`` of :func:`householder` (allocates)."""
     m, n = U.shape
@@ -240,7 +245,7 @@ def smallest_singular_value(R: FloatArray, work: FloatArray) -> float:
     return warm_smallest_singular_value(R, work, np.eye(R.shape[0]))
 
 
-@kernel
+@inline_kernel
 def warm_smallest_singular_value(R: FloatArray, work: FloatArray, V: FloatArray) -> float:
     """:func:`smallest_singular_value` started from the right rotation ``V`` of a previous, nearby ``R``.
 

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from .linalg import apply_q, form_q, householder, kernel, smallest_singular_value, symmetric_eig
+from .linalg import apply_q, form_q, householder, inline_kernel, kernel, smallest_singular_value, symmetric_eig
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
@@ -58,7 +58,7 @@ class SingularityDamping:
         return float(damping_kernel(float(sigma_min), float(self.threshold), float(self.max_damping)))
 
 
-@kernel
+@inline_kernel
 def damping_kernel(sigma_min: float, threshold: float, max_damping: float) -> float:
     """Squared damping ``μ²`` of :class:`SingularityDamping` for the smallest singular value ``sigma_min``."""
     if sigma_min >= threshold:

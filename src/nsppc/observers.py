@@ -14,7 +14,7 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
-from .linalg import kernel
+from .linalg import inline_kernel
 from .robot import Terms
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
@@ -70,7 +70,7 @@ _TAU_HAT, _BEFORE = 0, 1
 _RESIDUAL, _INTEGRAL, _P0, _DRIFT = 0, 1, 2, 3
 
 
-@kernel
+@inline_kernel
 def update_kernel(
     kind: int,
     state: FloatArray,
@@ -118,7 +118,7 @@ def update_kernel(
             state[_DRIFT, i] = drift[i]
 
 
-@kernel
+@inline_kernel
 def estimate_kernel(kind: int, state: FloatArray, out: FloatArray) -> None:
     """The estimate ``τ̂_d`` [N m] of an observer's ``state`` into ``out``."""
     for i in range(out.shape[0]):
@@ -130,7 +130,7 @@ def estimate_kernel(kind: int, state: FloatArray, out: FloatArray) -> None:
             out[i] = 0.0
 
 
-@kernel
+@inline_kernel
 def undo_kernel(kind: int, state: FloatArray) -> None:
     """Take the last update back (adaptive only: the momentum residual integrates the torque applied)."""
     if kind == ADAPTIVE:

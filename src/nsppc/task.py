@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ControllerError
-from .linalg import kernel
+from .linalg import inline_kernel
 from .reference import RefSample
 from .robot import Terms
 from .so3 import inv_left_jacobian_dot_into, inv_left_jacobian_into, log3_into
@@ -53,7 +53,7 @@ class TaskError:
     bias: FloatArray
 
 
-@kernel
+@inline_kernel
 def error_kernel(
     J: FloatArray,
     Jdot: FloatArray,
