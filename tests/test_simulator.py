@@ -578,8 +578,8 @@ def test_vector_space_physics_equals_the_manifold_physics(planar: Robot, integra
     disturbances = [JointTorque(np.array([1.0, -2.0, 0.5]), Window(0.1, 0.3, ramp=0.05))]
     fast = Simulator(planar, dt=0.005, physics_dt=0.0025, integrator=integrator, disturbances=disturbances)
     general = Simulator(planar, dt=0.005, physics_dt=0.0025, integrator=integrator, disturbances=disturbances)
-    assert fast._vector_space
-    general._vector_space = False
+    assert fast._vector_space and fast._physics != fast._manifold_physics
+    general._physics = general._manifold_physics
     q0, v0 = np.array([0.2, -0.4, 0.6]), np.array([1.0, 0.5, -1.0])
     a = fast.run(zero(3), q0, v0, duration=0.5)
     b = general.run(zero(3), q0, v0, duration=0.5)
@@ -598,7 +598,8 @@ def test_logged_task_position_is_that_of_the_logged_configuration(
     if push:
         disturbances.append(PointForce("link3", [0.2, 0.0, 0.0], [0.0, 30.0, 0.0], window=Window(0.1, 0.3)))
     sim = Simulator(planar, dt=0.01, physics_dt=0.005, integrator=integrator, disturbances=disturbances)  # type: ignore[arg-type]
-    sim._vector_space = vector_space
+    if not vector_space:
+        sim._physics = sim._manifold_physics
     log = sim.run(zero(3), np.array([0.2, -0.4, 0.6]), np.array([1.0, 0.5, -1.0]), duration=0.4)
     assert np.ptp(log.x, axis=0).min() > 1e-2  # it moved
     np.testing.assert_allclose(log.x, np.array([planar.task_position(q) for q in log.q]), rtol=0, atol=1e-14)
@@ -612,7 +613,7 @@ def test_a_continuous_joint_is_not_a_vector_space(tmp_path: Path) -> None:
     robot = Robot.from_urdf(path, "ee", "xy", gravity=[0.0, -9.81, 0.0])
     assert robot.nq == robot.nv + 1
     simulator = Simulator(robot, dt=0.01)
-    assert not simulator._vector_space
+    assert not simulator._vector_space and simulator._physics == simulator._manifold_physics
     log = simulator.run(zero(3), pin.neutral(robot.model), np.array([0.5, 0.0, 0.0]), duration=0.1)
     assert np.all(np.isfinite(log.q))
 

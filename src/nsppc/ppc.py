@@ -468,28 +468,30 @@ class PPCController:
                      ref.velocity, ref.acceleration, rotation_d, ref.angular_velocity, ref.angular_acceleration,
                      self._observer_state, self._memory, t, 0.0 if t_previous is None else t - t_previous,
                      self.basis._previous is not None, float(self._segment))  # fmt: skip
-        diagnostics = self._diagnostics
         status = law.control_step(*arguments)
-        if status == law.OUTSIDE:
-            # Degrade gracefully: restart the funnel around the error instead of pushing on a clamped barrier,
-            # and widen ρ∞ for the rest of the run: the barrier's stiffness goes as 1/ρ², so a loop that overshot
-            # it gets one it can hold (a sampled loop too slow for its barrier widens until it holds).
-            check_measured_state(q, v, t)
-            self.widenings += 1
-            self._rho_inf_scale *= self.params.widen_factor
-            e = self._error(J6, J6dot, placement, v, ref)
-            self._start_funnel(dataclasses.replace(self._active_spec(), rho0=None).start(t, e))
-            scalars = self._scalars
-            scalars[law.WIDENINGS] = self.widenings
-            scalars[law.CLAMP] = 1.0  # the restarted funnel holds the error; never recurse
-            margin = diagnostics[self._margin_index]
-            status = law.control_step(*arguments)
-            scalars[law.CLAMP] = 0.0
-            # the step is reported against the funnel it violated
-            diagnostics[self._margin_index] = margin
-            diagnostics[self._inside_index] = 0.0
-        if status == law.NOT_FINITE:
-            check_measured_state(q, v, t)  # a non-finite measurement makes everything non-finite
+        if status != law.DONE:  # one comparison on the common path
+            if status == law.OUTSIDE:
+                # Degrade gracefully: restart the funnel around the error instead of pushing on a clamped
+                # barrier, and widen ρ∞ for the rest of the run: the barrier's stiffness goes as 1/ρ², so a loop
+                # that overshot it gets one it can hold (a sampled loop too slow for its barrier widens until it
+                # holds).
+                diagnostics = self._diagnostics
+                check_measured_state(q, v, t)
+                self.widenings += 1
+                self._rho_inf_scale *= self.params.widen_factor
+                e = self._error(J6, J6dot, placement, v, ref)
+                self._start_funnel(dataclasses.replace(self._active_spec(), rho0=None).start(t, e))
+                scalars = self._scalars
+                scalars[law.WIDENINGS] = self.widenings
+                scalars[law.CLAMP] = 1.0  # the restarted funnel holds the error; never recurse
+                margin = diagnostics[self._margin_index]
+                status = law.control_step(*arguments)
+                scalars[law.CLAMP] = 0.0
+                # the step is reported against the funnel it violated
+                diagnostics[self._margin_index] = margin
+                diagnostics[self._inside_index] = 0.0
+            if status == law.NOT_FINITE:
+                check_measured_state(q, v, t)  # a non-finite measurement makes everything non-finite
         self.basis._previous = self._Z
         self._t_previous = t
         output = self._output.copy()

@@ -36,6 +36,10 @@ __all__ = ["INTEGRATORS", "IntegratorName", "Simulator"]
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 BoolArray = np.ndarray[Any, np.dtype[np.bool_]]
 IntegratorName = Literal["rk4", "euler"]
+#: One control period of physics: ``(q, v, tau, t, position out or None) -> (q, v, state code)``.
+_Physics = Callable[
+    [FloatArray, FloatArray, FloatArray, float, "FloatArray | None"], tuple[FloatArray, FloatArray, int]
+]
 INTEGRATORS: tuple[str, ...] = get_args(IntegratorName)
 
 #: Relative tolerance on ``dt / physics_dt`` being an integer.
@@ -266,6 +270,7 @@ class Simulator:
         self.torque_limits, self._limits_name = self._check_limits(torque_limits)
         self._no_limits = np.full(self.plant.nv, np.inf)
         self._vector_space = self.plant.is_vector_space
+        self._physics: _Physics = self._select_physics()
         self._stages = np.empty((6, self.plant.nv))  # RK4 stage states on a vector space: q₂, v₂, q₃, v₃, q₄, v₄
         self._stage_rows = tuple(self._stages)
         self._frame_id = self.plant.frame_id
@@ -349,10 +354,16 @@ class Simulator:
             return pin.aba(model, data, q, v, tau - tau_joint, _WORLD)  # a new array
         return pin.aba(model, data, q, v, tau - tau_joint, fext, _WORLD)
 
-    def _physics(
+    def _select_physics(self) -> _Physics:
+        """The physics of one control period for this plant and integrator, chosen once (see :meth:`_rk4_physics`)."""
+        if not self._vector_space:
+            return self._manifold_physics
+        return self._euler_physics if self.integrator == "euler" else self._rk4_physics
+
+    def _rk4_physics(
         self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float, position: FloatArray | None = None
     ) -> tuple[FloatArray, FloatArray, int]:
-        """Integrate one control period under the held torque ``tau`` (no saturation).
+        """Integrate one control period under the held torque ``tau`` (no saturation) with RK4 on a vector space.
 
         On a configuration space that is a vector space (every joint revolute or prismatic: ``pin.integrate`` is
         ``q + dq``, checked at construction) the stage arithmetic runs in one compiled call per stage, writing
@@ -362,7 +373,7 @@ class Simulator:
         joint-torque disturbance is steady).
 
         ``aba`` in the world convention leaves the joint placements of the state it was called at in ``Data``: the
-        task position at ``q`` is read there after the first stage (0.7 µs instead of 1.8 µs with its own
+        task position at ``q`` is read there after the first stage (0.7 µs instead of 1.1 µs with its own
         forward kinematics on the planar arm).
 
         Args:
@@ -378,25 +389,7 @@ class Simulator:
         """
         model, data, h, accel, bound = self.model, self.data, self._h, self._acceleration, self.disturbances
         direct, active, aba, world = not bound.has_forces, bound.active, pin.aba, _WORLD
-        max_speed = self.max_speed
-        if not self._vector_space:
-            return self._manifold_physics(q, v, tau, t, position)
-        n = q.shape[0]
-        status = 0
-        if self.integrator == "euler":
-            for i in range(self.substeps):
-                ts = t + i * h
-                if direct:
-                    a = aba(model, data, q, v, tau - bound.joint_torque(ts) if active else tau, world)
-                else:
-                    a = accel(q, v, tau, ts)
-                if i == 0 and position is not None:
-                    self._read_position(position)
-                q_next, v_next = np.empty(n), np.empty(n)
-                status = _euler_step(q, v, a, h, max_speed, q_next, v_next)
-                q, v = q_next, v_next
-            return q, v, status
-        half, stages = 0.5 * h, self._stages
+        n, half, stages, status = q.shape[0], 0.5 * h, self._stages, 0
         q2, v2, q3, v3, q4, v4 = self._stage_rows  # read by aba at once, free again after the call
         tau_start = tau_mid = tau_end = tau
         for i in range(self.substeps):
@@ -417,14 +410,33 @@ class Simulator:
             _rk4_stage(q, v, stages, a3, 3, h)
             a4 = aba(model, data, q4, v4, tau_end, world) if direct else accel(q4, v4, tau, ts + h)
             q_next, v_next = np.empty(n), np.empty(n)
-            status = _rk4_combine(q, v, stages, a1, a2, a3, a4, h, max_speed, q_next, v_next)
+            status = _rk4_combine(q, v, stages, a1, a2, a3, a4, h, self.max_speed, q_next, v_next)
+            q, v = q_next, v_next
+        return q, v, status
+
+    def _euler_physics(
+        self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float, position: FloatArray | None = None
+    ) -> tuple[FloatArray, FloatArray, int]:
+        """:meth:`_rk4_physics` with semi-implicit Euler: one compiled call per sub-step."""
+        bound, h, n, status = self.disturbances, self._h, q.shape[0], 0
+        for i in range(self.substeps):
+            if bound.has_forces:
+                a = self._acceleration(q, v, tau, t + i * h)
+            else:
+                a = pin.aba(
+                    self.model, self.data, q, v, tau - bound.joint_torque(t + i * h) if bound.active else tau, _WORLD
+                )
+            if i == 0 and position is not None:
+                self._read_position(position)
+            q_next, v_next = np.empty(n), np.empty(n)
+            status = _euler_step(q, v, a, h, self.max_speed, q_next, v_next)
             q, v = q_next, v_next
         return q, v, status
 
     def _manifold_physics(
         self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float, position: FloatArray | None
     ) -> tuple[FloatArray, FloatArray, int]:
-        """:meth:`_physics` on a configuration manifold: the stages step with ``pin.integrate``."""
+        """:meth:`_rk4_physics` or :meth:`_euler_physics` on a configuration manifold: ``pin.integrate`` steps."""
         model, h, accel = self.model, self._h, self._acceleration
         if self.integrator == "euler":
             for i in range(self.substeps):
@@ -498,7 +510,7 @@ class Simulator:
             applied = np.empty(self._nv)
             if _saturate_kernel(tau_array, self._bounds(), applied) < 0:
                 applied = np.clip(tau_array, -self._bounds(), self._bounds())  # NaN stays NaN: the state blows up
-        q, v, _ = self._physics(q, v, applied, float(t))
+        q, v, _ = self._physics(q, v, applied, float(t), None)
         return q, v
 
     def acceleration(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float = 0.0) -> FloatArray:
@@ -661,6 +673,7 @@ class Simulator:
         if progress is not None:
             progress(0.0)
         bound, limits, zero = self.disturbances, self._bounds(), np.zeros(nv)
+        has_forces, active, physics, dt = bound.has_forces, bound.active, self._physics, self.dt
         exact = self.measurement_delay == 0 and self.measurement_noise == (0.0, 0.0)  # the controller sees (q, v)
         table: np.ndarray[Any, Any] | None = None  # the diagnostics' row table, when they come as Diagnostics
         layout = None
@@ -674,10 +687,10 @@ class Simulator:
                 raise SimulationError(
                     f"controller {name} returned tau of shape {tau_cmd.shape} at t={t:.6g} s; expected ({nv},)"
                 )
-            if bound.has_forces:
+            if has_forces:
                 disturbance = bound.equivalent_torque(self.model, self.data, q, t)
             else:
-                disturbance = bound.joint_torque(t) if bound.active else zero
+                disturbance = bound.joint_torque(t) if active else zero
             if _log_step(k, q, v, tau_cmd, disturbance, limits, log_q, log_v, log_cmd, log_d, log_tau, log_sat) < 0:
                 message = f"tau not finite at t={t:.6g} s (controller {name}: {tau_cmd.tolist()})"
                 raise SimulationDiverged(message, time=t, quantity="tau", log=make_log(k, message))
@@ -688,11 +701,11 @@ class Simulator:
                 self._record(diagnostics, values, k, steps, t, name)
                 table, layout = diagnostics.get(_TABLE), diagnostics.get(_LAYOUT)
 
-            q, v, state = self._physics(q, v, log_tau[k], t, log_x[k])
-            found = None if state == 0 else self._divergence(q, v, t + self.dt)
+            q, v, state = physics(q, v, log_tau[k], t, log_x[k])
+            found = None if state == 0 else self._divergence(q, v, t + dt)
             if found is not None:
                 quantity, message = found
-                raise SimulationDiverged(message, time=t + self.dt, quantity=quantity, log=make_log(k + 1, message))
+                raise SimulationDiverged(message, time=t + dt, quantity=quantity, log=make_log(k + 1, message))
             if progress is not None and (k + 1) % every == 0 and k + 1 < steps:
                 progress((k + 1) / steps)
         if progress is not None:
