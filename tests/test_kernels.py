@@ -121,13 +121,12 @@ def test_the_control_step_refuses_a_memory_of_the_wrong_size() -> None:
     layout = law.memory_layout(n, m)
     memory = np.zeros(sum(size for _, size in layout.values()) - 1)
     memory[law.TASK_DIM] = m
-    placement = np.eye(4)
     zeros = np.zeros(n)
     with pytest.raises(ValueError, match="memory does not have the size of memory_layout"):
         law.control_step(
-            np.eye(n), np.zeros((n, n)), zeros, np.zeros((6, n)), np.zeros((6, n)), placement, zeros, zeros,
-            np.zeros(2), np.zeros(2), np.zeros(2), np.eye(3), np.zeros(3), np.zeros(3), np.zeros((2, n)), memory,
-            0.0, 0.0, False, 0.0,
+            np.eye(n), np.zeros((n, n)), zeros, np.zeros((6, n)), np.zeros((6, n)), np.eye(3), np.zeros(3), zeros,
+            zeros, np.zeros(2), np.zeros(2), np.zeros(2), np.eye(3), np.zeros(3), np.zeros(3), np.zeros((2, n)),
+            memory, 0.0, 0.0, False, 0.0,
         )  # fmt: skip
 
 

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from .frame import frame_kernel
 from .funnel import bounds_kernel, rho_kernel, transform_kernel
 from .linalg import (
     cholesky,
@@ -72,7 +73,10 @@ MEMORY_BLOCKS: tuple[str, ...] = (
 )
 #: Rows of the ``narrow`` block (width m) and of the ``wide`` block (width n) that hold state; the rest is scratch.
 FUNNEL_ROWS, KP_ROW = 0, 3  # then the m rows of σ_min's warm start (identity at reset)
-GAMMA_ROW = 0  # Γ⁻¹ in wide rows [0, n), Kv in [n, 2n), Zᵀ in [2n, 2n + r), the posture q_d in row 2n + r
+# Γ⁻¹ in wide rows [0, n), Kv in [n, 2n), Zᵀ in [2n, 2n + r), the posture q_d in row 2n + r, the frame's support
+# (Robot.frame_support) in row 2n + r + 1 and its placement in its parent joint (Robot.frame_in_parent, first three
+# columns) in rows [2n + r + 2, 2n + r + 6).
+GAMMA_ROW = 0
 
 
 def diagnostics_layout(n: int, m: int) -> dict[str, tuple[int, int]]:
@@ -109,7 +113,7 @@ def memory_sizes(n: int, m: int) -> tuple[int, int, int, int, int, int, int, int
     r = n - m
     diagnostics = 7 * m + r + n + 9  # diagnostics_layout, checked by memory_layout
     narrow_rows = 3 + 2 * m + 27 + 9 * m + 4 * m + 2
-    wide_rows = 2 * n + r + 2 + 7 * m + 4 * n + 20 + 3 * m + 1 + ERROR_SCRATCH_ROWS
+    wide_rows = 2 * n + r + 2 + 5 + 7 * m + 4 * n + 20 + 16 + 3 * m + 1 + ERROR_SCRATCH_ROWS
     return (N_SCALARS, m, n, r * r, n, n, diagnostics, narrow_rows * m, wide_rows * n)
 
 
@@ -174,9 +178,10 @@ def control_step(
     M: FloatArray,
     C: FloatArray,
     g: FloatArray,
-    J6: FloatArray,
-    J6dot: FloatArray,
-    placement: FloatArray,
+    joint_J: FloatArray,
+    joint_Jdot: FloatArray,
+    parent_rotation: FloatArray,
+    parent_translation: FloatArray,
     v: FloatArray,
     q_or_error: FloatArray,
     x_d: FloatArray,
@@ -198,9 +203,11 @@ def control_step(
         M: Joint inertia ``(n, n)`` [kg m²].
         C: The Coriolis matrix (``Ṁ = C + Cᵀ``).
         g: Gravity torque ``(n,)`` [N m] (the step adds ``C q̇``: cheaper than Pinocchio's ``nle`` on long arms).
-        J6: The end-effector frame's world-aligned Jacobian ``(6, n)``; the task uses its first m rows.
-        J6dot: Its time variation.
-        placement: End-effector pose in the world, homogeneous ``(4, 4)`` [m].
+        joint_J: The joints' world-convention Jacobians ``(6, n)`` (``data.J``); the step forms the end-effector
+            frame's world-aligned Jacobian from them (:func:`nsppc.frame.frame_kernel`) and uses its first m rows.
+        joint_Jdot: Their time variation (``data.dJ``).
+        parent_rotation: World rotation ``(3, 3)`` of the frame's parent joint.
+        parent_translation: Its world position ``(3,)`` [m].
         v: Measured joint velocity ``(n,)`` [rad/s].
         q_or_error: With ``VECTOR_SPACE`` set, the measured configuration ``q`` ``(n,)`` [rad] (the step forms the
             posture error ``q̃ = q − q_d``); otherwise the posture error ``q ⊖ q_d`` from ``pin.difference``.
@@ -222,7 +229,8 @@ def control_step(
               if ``FIXED_KP``), then scratch;
             * ``wide`` (rows of width n): ``Γ⁻¹`` of the adaptive observer ``(n, n)``, the posture stiffness ``Kv``
               ``(n, n)`` [N m/rad], the null-space basis as rows ``Zᵀ`` ``(r, n)`` (in: the previous one, read if
-              ``follow``; out: the new one), then scratch.
+              ``follow``; out: the new one), the posture ``q_d``, the frame's support and its placement in its
+              parent joint (rows ``2n + r + 1`` to ``2n + r + 5``), then scratch.
         t: Time of the measurement [s].
         dt: Time since the previous step [s] (0 at the first).
         follow: Align the null-space basis to the previous one (else take a fresh one).
@@ -306,6 +314,8 @@ def control_step(
     Kv, k2 = _rows(wide, k2, n)
     Zt, k2 = _rows(wide, k2, r)
     posture, k2 = _row(wide, k2)
+    support, k2 = _row(wide, k2)
+    frame_in_parent, k2 = _rows(wide, k2, 4)
     q_tilde, k2 = _row(wide, k2)
     Je, k2 = _rows(wide, k2, m)
     Jedot, k2 = _rows(wide, k2, m)
@@ -340,14 +350,18 @@ def control_step(
     Klam_row, k2 = _row(wide, k2)
     Klam_lam = Klam_row[:r]
     nle, k2 = _row(wide, k2)  # C q̇ + g
+    J6, k2 = _rows(wide, k2, 6)  # the frame's world-aligned Jacobian (frame_kernel)
+    J6dot, k2 = _rows(wide, k2, 6)
+    pose, k2 = _rows(wide, k2, 4)  # the frame's world rotation (rows 0-2) and position (row 3), first 3 columns
     basis_wide, k2 = _rows(wide, k2, 3 * m + 1)
     error_rows, k2 = _rows(wide, k2, ERROR_SCRATCH_ROWS)  # n > m >= 2: at least 3 columns
     error_scratch = error_rows[:, :3]
     if k > narrow.shape[0] or k2 > wide.shape[0]:
         raise ValueError("control_step: memory_sizes gives too few scratch rows")
 
+    frame_kernel(joint_J, joint_Jdot, parent_rotation, parent_translation, frame_in_parent, support, v, J6, J6dot, pose)
     J, Jdot = J6[:m], J6dot[:m]
-    position, rotation = placement[:3, 3], placement[:3, :3]
+    position, rotation = pose[3, :3], pose[:3, :3]
     vector_space = scalars[VECTOR_SPACE] != 0.0
     for i in range(n):
         q_tilde[i] = q_or_error[i] - posture[i] if vector_space else q_or_error[i]

@@ -394,6 +394,10 @@ class PPCController:
         wide[law.GAMMA_ROW : law.GAMMA_ROW + n] = self.observer.gain_matrix
         wide[n : 2 * n] = self.Kv
         wide[2 * n + r] = self.posture if self.robot.is_vector_space else 0.0
+        wide[2 * n + r + 1] = self.robot.frame_support
+        wide[2 * n + r + 2 : 2 * n + r + 6, :3] = self.robot.frame_in_parent
+        # the step reads the frame's terms where Robot.dynamics_terms leaves them (live views into its Data)
+        self._joint_J, self._joint_Jdot, self._parent_rotation, self._parent_translation = self.robot.frame_views()
         scalars = block("scalars")
         scalars[law.DECAY] = self.funnel_spec.decay
         scalars[law.DELTA] = self.funnel_spec.delta
@@ -442,7 +446,7 @@ class PPCController:
         if not math.isfinite(t):
             raise ControllerError(f"measured time is not finite: {t}")
         q, v = np.asarray(q, dtype=np.float64), np.asarray(v, dtype=np.float64)  # the kernel takes float arrays
-        M, C, g, J6, J6dot, placement = self.robot.pinocchio_terms(q, v)
+        M, C, g = self.robot.dynamics_terms(q, v)
         ref = self.plan.sample(t)
         if t >= self._restart_at:
             restarts = self.plan.restarts
@@ -454,7 +458,7 @@ class PPCController:
             if self._next_restart > reached:  # eq. (19) restarts at each new set point
                 check_measured_state(q, v, t)
                 check_reference(self._position_rows, self.robot.task_dim, ref)
-                self._start_funnel(self._active_spec().start(t, self._error(J6, J6dot, placement, v, ref)))
+                self._start_funnel(self._active_spec().start(t, self._error(q, v, ref)))
         if self.funnel is None:
             raise ControllerError(
                 f"compute at t={t:.6g} s is before the reference starts at {self.plan.restarts[0]:.6g} s"
@@ -464,10 +468,11 @@ class PPCController:
             self._report(self.sample_time_warnings(t - t_previous))
         rotation_d = _NO_ROTATION if ref.rotation is None else ref.rotation
         q_or_error = q if self._vector_space else self.robot.difference(self.posture, q)  # q̃ formed in the step
-        arguments = (M, C, g, J6, J6dot, placement, v, q_or_error, ref.position,
-                     ref.velocity, ref.acceleration, rotation_d, ref.angular_velocity, ref.angular_acceleration,
-                     self._observer_state, self._memory, t, 0.0 if t_previous is None else t - t_previous,
-                     self.basis._previous is not None, float(self._segment))  # fmt: skip
+        arguments = (M, C, g, self._joint_J, self._joint_Jdot, self._parent_rotation, self._parent_translation,
+                     v, q_or_error, ref.position, ref.velocity, ref.acceleration, rotation_d, ref.angular_velocity,
+                     ref.angular_acceleration, self._observer_state, self._memory, t,
+                     0.0 if t_previous is None else t - t_previous, self.basis._previous is not None,
+                     float(self._segment))  # fmt: skip
         status = law.control_step(*arguments)
         if status != law.DONE:  # one comparison on the common path
             if status == law.OUTSIDE:
@@ -479,7 +484,7 @@ class PPCController:
                 check_measured_state(q, v, t)
                 self.widenings += 1
                 self._rho_inf_scale *= self.params.widen_factor
-                e = self._error(J6, J6dot, placement, v, ref)
+                e = self._error(q, v, ref)
                 self._start_funnel(dataclasses.replace(self._active_spec(), rho0=None).start(t, e))
                 scalars = self._scalars
                 scalars[law.WIDENINGS] = self.widenings
@@ -497,11 +502,10 @@ class PPCController:
         output = self._output.copy()
         return Command(output[: self._n], Diagnostics(output[self._n :], self._layout))
 
-    def _error(
-        self, J6: FloatArray, J6dot: FloatArray, placement: FloatArray, v: FloatArray, ref: RefSample
-    ) -> FloatArray:
-        """The task error ``e`` of the Pinocchio terms against a reference sample (where a funnel starts)."""
+    def _error(self, q: FloatArray, v: FloatArray, ref: RefSample) -> FloatArray:
+        """The task error ``e`` of the state against a reference sample (where a funnel starts; rare)."""
         m = self.robot.task_dim
+        _, _, _, J6, J6dot, placement = self.robot.pinocchio_terms(q, v)  # after it, the step's views hold again
         return error_of(J6[:m], J6dot[:m], placement[:3, 3], placement[:3, :3], v, ref).e
 
 

@@ -413,36 +413,86 @@ class Robot:
 
     # ------------------------------------------------------------------ dynamics terms
 
-    def pinocchio_terms(self, q: FloatArray, v: FloatArray) -> PinocchioTerms:
-        """The Pinocchio passes of one state, with as few copies as possible (the control step's input).
+    def dynamics_terms(self, q: FloatArray, v: FloatArray) -> tuple[Any, Any, Any]:
+        """The dynamics passes of one state, the control step's input: ``(M, C, g)``.
 
-        ``computeCoriolisMatrix`` (which also leaves the joint Jacobians and their time variation in ``Data``),
-        ``crba`` (M), ``computeGeneralizedGravity`` (g; ``C q̇ + g`` is ``C`` times ``q̇`` plus it, cheaper than
-        ``nonLinearEffects``) and the end-effector frame's placement, Jacobian and Jacobian time variation
-        (world-aligned): on the Panda about 1.5 µs cheaper than ``computeAllTerms`` and ``computeCoriolisMatrix``
-        (``getCoriolisMatrix`` after ``computeAllTerms`` is not the Coriolis matrix), with the same results
-        (``tests/test_robot.py``). No inverse of ``M``: the control step factorizes it (a Cholesky factor is
-        cheaper than ``computeMinverse`` and serves every product it needs).
+        ``computeCoriolisMatrix`` (``C``, with ``Ṁ = C + Cᵀ``), ``crba`` (``M``) and ``computeGeneralizedGravity``
+        (``g``; ``C q̇ + g`` is ``C`` times ``q̇`` plus it, cheaper than ``nonLinearEffects``): on the Panda about
+        1.5 µs cheaper than ``computeAllTerms`` and ``computeCoriolisMatrix`` (``getCoriolisMatrix`` after
+        ``computeAllTerms`` is not the Coriolis matrix). No inverse of ``M``: the control step factorizes it (a
+        Cholesky factor is cheaper than ``computeMinverse`` and serves every product it needs).
 
         ``crba`` runs in Pinocchio's world convention: the same matrix, in half the time on a 50-joint chain
         (15.0 → 7.4 µs; 20 joints 3.0 → 2.3 µs) for 0.08 µs more on the planar arm and the Panda (measured).
+
+        The passes also leave in ``Data`` the joint Jacobians, their time variation and the joint placements of
+        ``(q, v)``: :meth:`frame_views` reads them there, and :func:`nsppc.frame.frame_kernel` turns them into the
+        end-effector frame's terms (1.1 µs less than Pinocchio's three frame getters on the planar arm).
 
         Args:
             q: Configuration ``(nq,)``.
             v: Velocity ``(nv,)``.
 
         Returns:
-            ``(M, C, g, J6, J6dot, placement)``: ``M`` and ``g`` are views into the robot's ``Data``,
-            overwritten by the next call; ``J6`` and ``J6dot`` are the frame's 6 × nv Jacobian (linear rows first)
-            and its time variation; ``placement`` is the frame's 4 × 4 homogeneous pose in the world. All are
-            full, symmetric where they should be (checked in ``tests/test_robot.py``).
+            ``(M, C, g)``, full (``M`` symmetric), views into the robot's ``Data`` overwritten by the next call
+            (checked against ``computeAllTerms`` in ``tests/test_robot.py``).
+        """
+        model, data = self.model, self.data
+        C = pin.computeCoriolisMatrix(model, data, q, v)
+        return pin.crba(model, data, q, pin.Convention.WORLD), C, pin.computeGeneralizedGravity(model, data, q)
+
+    def frame_views(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """What :meth:`dynamics_terms` leaves in ``Data`` for the end-effector frame, as live views.
+
+        The arrays are Pinocchio's own memory (not copies): read them after each :meth:`dynamics_terms` call,
+        before any other pass on this robot's ``Data``.
+
+        Returns:
+            ``(joint_J, joint_Jdot, parent_rotation, parent_translation)``: the world-convention Jacobians of all
+            joints ``(6, nv)`` (linear rows first) and their time variation, and the world rotation ``(3, 3)``
+            and position ``(3,)`` [m] of the frame's parent joint.
+        """
+        parent = self.data.oMi[self.model.frames[self.frame_id].parentJoint]
+        return self.data.J, self.data.dJ, parent.rotation, parent.translation
+
+    @property
+    def frame_in_parent(self) -> FloatArray:
+        """The end-effector frame's placement in its parent joint, ``(4, 3)`` (a new array).
+
+        Rows 0–2 are the rotation's rows, row 3 the position [m].
+        """
+        placement = self.model.frames[self.frame_id].placement
+        return np.vstack([placement.rotation, placement.translation])
+
+    @property
+    def frame_support(self) -> FloatArray:
+        """``(nv,)``: 1.0 for the velocity entries of the joints that move the end-effector frame, else 0.0."""
+        model = self.model
+        support = np.zeros(model.nv)
+        for joint in model.supports[model.frames[self.frame_id].parentJoint]:
+            if joint > 0:
+                start = model.joints[joint].idx_v
+                support[start : start + model.joints[joint].nv] = 1.0
+        return support
+
+    def pinocchio_terms(self, q: FloatArray, v: FloatArray) -> PinocchioTerms:
+        """:meth:`dynamics_terms` and the end-effector frame's terms from Pinocchio's getters.
+
+        Args:
+            q: Configuration ``(nq,)``.
+            v: Velocity ``(nv,)``.
+
+        Returns:
+            ``(M, C, g, J6, J6dot, placement)``: ``M``, ``C`` and ``g`` as in :meth:`dynamics_terms`; ``J6`` and
+            ``J6dot`` are the frame's 6 × nv world-aligned Jacobian (linear rows first) and its time variation;
+            ``placement`` is the frame's 4 × 4 homogeneous pose in the world.
         """
         model, data, fid = self.model, self.data, self.frame_id
-        C = pin.computeCoriolisMatrix(model, data, q, v)
+        M, C, g = self.dynamics_terms(q, v)
         return (
-            pin.crba(model, data, q, pin.Convention.WORLD),
+            M,
             C,
-            pin.computeGeneralizedGravity(model, data, q),
+            g,
             pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED),
             pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED),
             pin.updateFramePlacement(model, data, fid).homogeneous,
