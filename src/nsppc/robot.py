@@ -434,8 +434,8 @@ class Robot:
             v: Velocity ``(nv,)``.
 
         Returns:
-            ``(M, C, g)``, full (``M`` symmetric), views into the robot's ``Data`` overwritten by the next call
-            (checked against ``computeAllTerms`` in ``tests/test_robot.py``).
+            ``(M, C, g)``: new arrays (Pinocchio's bindings return copies), full, ``M`` symmetric; checked against
+            ``computeAllTerms`` in ``tests/test_robot.py``.
         """
         model, data = self.model, self.data
         C = pin.computeCoriolisMatrix(model, data, q, v)

@@ -118,6 +118,16 @@ def _log_step(
 
 
 @kernel
+def _point_position(rotation: FloatArray, translation: FloatArray, offset: FloatArray, out: FloatArray) -> None:
+    """The first ``len(out)`` rows of ``rotation · offset + translation``: a point fixed in a joint, in the world."""
+    for a in range(out.shape[0]):
+        s = translation[a]
+        for b in range(3):
+            s += rotation[a, b] * offset[b]
+        out[a] = s
+
+
+@kernel
 def _euler_step(
     q: FloatArray, v: FloatArray, a: FloatArray, h: float, max_speed: float, q_out: FloatArray, v_out: FloatArray
 ) -> int:
@@ -138,8 +148,9 @@ def _rk4_stage(
 ) -> None:
     """The state of RK4 stage ``stage + 1`` on a vector space, from stage ``stage``'s velocity and acceleration.
 
-    ``stages`` holds the stage states as rows ``q₂, v₂, q₃, v₃, q₄, v₄``; stage 1's velocity is ``v``. Stages
-    2 and 3 are half a step ``h`` [s] from ``(q, v)``, stage 4 a whole step.
+    ``stages`` holds the stage states as rows ``q₂, v₂, q₃, v₃, q₄, v₄``, then the weighted sum of the stage
+    accelerations so far (``a₁ + 2a₂ + 2a₃`` after stage 3, for :func:`_rk4_combine`); stage 1's velocity is
+    ``v``. Stages 2 and 3 are half a step ``h`` [s] from ``(q, v)``, stage 4 a whole step.
     """
     row = 2 * (stage - 1)  # where the new stage's q goes; its v goes in the next row
     step = h if stage == 3 else 0.5 * h
@@ -147,6 +158,7 @@ def _rk4_stage(
         velocity = v[i] if stage == 1 else stages[row - 1, i]
         stages[row, i] = q[i] + step * velocity
         stages[row + 1, i] = v[i] + step * acceleration[i]
+        stages[6, i] = acceleration[i] if stage == 1 else stages[6, i] + 2.0 * acceleration[i]
 
 
 @kernel
@@ -154,23 +166,20 @@ def _rk4_combine(
     q: FloatArray,
     v: FloatArray,
     stages: FloatArray,
-    a1: FloatArray,
-    a2: FloatArray,
-    a3: FloatArray,
     a4: FloatArray,
     h: float,
     max_speed: float,
     q_out: FloatArray,
     v_out: FloatArray,
 ) -> int:
-    """The RK4 step on a vector space from the stage velocities (rows 1, 3, 5 of ``stages``) and accelerations.
+    """The RK4 step on a vector space from the stage rows of :func:`_rk4_stage` and the last acceleration.
 
     Returns:
         The new state's :func:`_state_kernel` code (0: finite and within ``max_speed``).
     """
     for i in range(v.shape[0]):
         q_out[i] = q[i] + (h / 6.0) * (v[i] + 2.0 * stages[1, i] + 2.0 * stages[3, i] + stages[5, i])
-        v_out[i] = v[i] + (h / 6.0) * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
+        v_out[i] = v[i] + (h / 6.0) * (stages[6, i] + a4[i])
     return _state_kernel(q_out, v_out, max_speed)
 
 
@@ -271,9 +280,10 @@ class Simulator:
         self._no_limits = np.full(self.plant.nv, np.inf)
         self._vector_space = self.plant.is_vector_space
         self._physics: _Physics = self._select_physics()
-        self._stages = np.empty((6, self.plant.nv))  # RK4 stage states on a vector space: q₂, v₂, q₃, v₃, q₄, v₄
-        self._stage_rows = tuple(self._stages)
-        self._frame_id = self.plant.frame_id
+        self._stages = np.empty((7, self.plant.nv))  # RK4 on a vector space: q₂, v₂, q₃, v₃, q₄, v₄, Σ w a
+        self._stage_rows = tuple(self._stages[:6])
+        # the end-effector frame's parent joint placement (live views into the plant's Data) and its offset there
+        self._frame_point = (*self.plant.frame_views()[2:], self.plant.frame_in_parent[3].copy())
         try:
             max_speed = float(max_speed)
         except (TypeError, ValueError):
@@ -373,8 +383,8 @@ class Simulator:
         joint-torque disturbance is steady).
 
         ``aba`` in the world convention leaves the joint placements of the state it was called at in ``Data``: the
-        task position at ``q`` is read there after the first stage (0.7 µs instead of 1.1 µs with its own
-        forward kinematics on the planar arm).
+        task position at ``q`` is read there after the first stage, from live views of the frame's parent joint
+        placement (0.3 µs instead of 1.1 µs with its own forward kinematics on the planar arm).
 
         Args:
             q: Configuration at ``t``.
@@ -402,7 +412,7 @@ class Simulator:
                 tau_end = tau_mid if d_end is d_mid else tau - d_end
             a1 = aba(model, data, q, v, tau_start, world) if direct else accel(q, v, tau, ts)
             if i == 0 and position is not None:
-                self._read_position(position)
+                _point_position(*self._frame_point, position)
             _rk4_stage(q, v, stages, a1, 1, h)
             a2 = aba(model, data, q2, v2, tau_mid, world) if direct else accel(q2, v2, tau, ts + half)
             _rk4_stage(q, v, stages, a2, 2, h)
@@ -410,7 +420,7 @@ class Simulator:
             _rk4_stage(q, v, stages, a3, 3, h)
             a4 = aba(model, data, q4, v4, tau_end, world) if direct else accel(q4, v4, tau, ts + h)
             q_next, v_next = np.empty(n), np.empty(n)
-            status = _rk4_combine(q, v, stages, a1, a2, a3, a4, h, self.max_speed, q_next, v_next)
+            status = _rk4_combine(q, v, stages, a4, h, self.max_speed, q_next, v_next)
             q, v = q_next, v_next
         return q, v, status
 
@@ -465,7 +475,7 @@ class Simulator:
 
     def _read_position(self, out: FloatArray) -> None:
         """The task position of the joint placements in ``Data`` (left there by ``aba``) into ``out`` [m]."""
-        out[:] = pin.updateFramePlacement(self.model, self.data, self._frame_id).translation[: out.shape[0]]
+        _point_position(*self._frame_point, out)
 
     def saturate(self, tau: FloatArray) -> tuple[FloatArray, bool]:
         """Clip a torque to the torque limits.
