@@ -1,8 +1,9 @@
 """The PPC control step as one compiled kernel on the arrays it is handed (see :mod:`nsppc.ppc`).
 
-:func:`control_step` runs everything after the Pinocchio passes: the task error, the funnel, the null-space basis,
-the decomposition, the observer, the torque and the diagnostics. It is the only implementation of the control law
-(``docs/derivation.md`` §12 derives the form used here); :class:`nsppc.ppc.PPCController` owns the state and calls it.
+:func:`control_step` runs everything after the Pinocchio passes: the end-effector frame's terms
+(:mod:`nsppc.frame`), the task error, the funnel, the null-space basis, the decomposition, the observer, the torque
+and the diagnostics. It is the only implementation of the control law (``docs/derivation.md`` §12 derives the form
+used here); :class:`nsppc.ppc.PPCController` owns the state and calls it.
 
 The null space is handled in joint space, without r × r matrices. With ``Q₁`` an orthonormal basis of the row space
 of ``J_e`` (from the QR factorization ``J_eᵀ = Q₁ R`` that also gives ``Z``), the null-space projected inverse
