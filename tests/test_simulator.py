@@ -634,3 +634,36 @@ def test_ppc_holds_a_set_point_on_an_arm_with_a_continuous_joint(tmp_path: Path)
     log = Simulator(robot, dt=1e-3).run(controller, q0, np.zeros(3), duration=1.0)
     assert np.all(log.diagnostics["inside"] == 1.0)
     assert np.linalg.norm(log.x[-1] - target) < 1e-3
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_a_copied_controller_and_simulator_continue_like_the_originals(how: str) -> None:
+    # Their views (into the kernel's memory, the robots' Data, the RK4 stage rows) must alias the copy's arrays,
+    # not the original's and not detached copies: a restart (at 5 s) writes funnel rows through them.
+    import copy
+    import pickle
+
+    from nsppc.config import load_config
+    from nsppc.experiment import build_scenario
+
+    scenario = build_scenario(load_config(ROOT / "configs" / "paper_planar_step.yaml"))
+    sim, controller = scenario.simulator, scenario.controller
+    log = sim.run(controller, scenario.q0, scenario.v0, 4.9)
+
+    def duplicate(thing: Any) -> Any:
+        return copy.deepcopy(thing) if how == "deepcopy" else pickle.loads(pickle.dumps(thing))
+
+    controller_copy, sim_copy = duplicate(controller), duplicate(sim)
+    q, v = log.q[-1].copy(), log.v[-1].copy()
+    q_copy, v_copy = q.copy(), v.copy()
+    for k in range(200):
+        t = 4.9 + k * 1e-3
+        tau = controller.compute(t, q.copy(), v.copy()).tau
+        tau_copy = controller_copy.compute(t, q_copy.copy(), v_copy.copy()).tau
+        np.testing.assert_array_equal(tau_copy, tau)
+        q, v = sim.step(q, v, tau, t)
+        q_copy, v_copy = sim_copy.step(q_copy, v_copy, tau_copy, t)
+        np.testing.assert_array_equal(q_copy, q)
+    assert controller.funnel is not None and controller.funnel.t0 == pytest.approx(5.0)  # the restart happened
+    rerun = duplicate(sim).run(duplicate(controller), q, v, 0.05)
+    np.testing.assert_allclose(rerun.x, np.array([scenario.robot.task_position(row) for row in rerun.q]), atol=1e-14)

@@ -45,6 +45,12 @@ Gain = float | tuple[float, ...] | tuple[tuple[float, ...], ...]
 _NO_ROTATION = np.eye(3)
 
 
+def _memory_block(memory: FloatArray, layout: dict[str, tuple[int, int]], name: str) -> FloatArray:
+    """The block ``name`` of the kernel's memory (a view; :func:`nsppc.control_law.memory_layout`)."""
+    start, size = layout[name]
+    return memory[start : start + size]
+
+
 def gain_matrix(value: Gain | FloatArray, size: int, name: str) -> FloatArray:
     """A symmetric positive definite gain matrix from a scalar, a diagonal or a full matrix.
 
@@ -379,8 +385,7 @@ class PPCController:
         memory = np.zeros(sum(size for _, size in layout.values()))
 
         def block(name: str, *shape: int) -> FloatArray:
-            start, size = layout[name]
-            return memory[start : start + size].reshape(shape or (size,))
+            return _memory_block(memory, layout, name).reshape(shape or (layout[name][1],))
 
         narrow = block("narrow", layout["narrow"][1] // m, m)
         wide = block("wide", layout["wide"][1] // n, n)
@@ -396,8 +401,6 @@ class PPCController:
         wide[2 * n + r] = self.posture if self.robot.is_vector_space else 0.0
         wide[2 * n + r + 1] = self.robot.frame_support
         wide[2 * n + r + 2 : 2 * n + r + 6, :3] = self.robot.frame_in_parent
-        # the step reads the frame's terms where Robot.dynamics_terms leaves them (live views into its Data)
-        self._joint_J, self._joint_Jdot, self._parent_rotation, self._parent_translation = self.robot.frame_views()
         scalars = block("scalars")
         scalars[law.DECAY] = self.funnel_spec.decay
         scalars[law.DELTA] = self.funnel_spec.delta
@@ -414,12 +417,7 @@ class PPCController:
         scalars[law.TASK_DIM] = m
         scalars[law.VECTOR_SPACE] = 1.0 if self.robot.is_vector_space else 0.0
         self._memory = memory
-        self._scalars = scalars
-        self._funnel_rows = narrow[law.FUNNEL_ROWS : law.FUNNEL_ROWS + 3]
-        self._Z = wide[2 * n : 2 * n + r].T  # the kernel keeps the basis as rows
-        self._diagnostics = block("diagnostics")
-        start = layout["tau"][0]  # tau and the diagnostics are adjacent blocks: one copy returns both
-        self._output = memory[start : start + n + layout["diagnostics"][1]]
+        self._bind()
         self._layout = law.diagnostics_layout(n, m)
         self._position_rows = self.robot.position_rows
         self._vector_space = self.robot.is_vector_space
@@ -427,6 +425,40 @@ class PPCController:
         self._margin_index = self._layout["margin"][0]
         self._inside_index = self._layout["inside"][0]
         self._observer_state = self.observer.state
+
+    def _bind(self) -> None:
+        """The views the step works through: into the kernel's memory, and into the robot's ``Data``.
+
+        Made at each reset, and again when a copy or an unpickled controller is restored (:meth:`__setstate__`):
+        a copied view would no longer alias what it views.
+        """
+        n, m = self.robot.nv, self.robot.task_dim
+        layout, memory = law.memory_layout(n, m), self._memory
+        narrow = _memory_block(memory, layout, "narrow").reshape(-1, m)
+        wide = _memory_block(memory, layout, "wide").reshape(-1, n)
+        self._scalars = _memory_block(memory, layout, "scalars")
+        self._funnel_rows = narrow[law.FUNNEL_ROWS : law.FUNNEL_ROWS + 3]
+        self._Z = wide[2 * n : 2 * n + n - m].T  # the kernel keeps the basis as rows
+        self._diagnostics = _memory_block(memory, layout, "diagnostics")
+        start = layout["tau"][0]  # tau and the diagnostics are adjacent blocks: one copy returns both
+        self._output = memory[start : start + n + layout["diagnostics"][1]]
+        # the step reads the frame's terms where Robot.dynamics_terms leaves them (live views into its Data)
+        self._joint_J, self._joint_Jdot, self._parent_rotation, self._parent_translation = self.robot.frame_views()
+        if self.basis._previous is not None:
+            self.basis._previous = self._Z
+
+    _VIEWS = ("_scalars", "_funnel_rows", "_Z", "_diagnostics", "_output", "_joint_J", "_joint_Jdot",
+              "_parent_rotation", "_parent_translation")  # fmt: skip
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The controller without its views (for ``copy.deepcopy`` and pickle; :meth:`__setstate__` remakes them)."""
+        return {key: value for key, value in self.__dict__.items() if key not in self._VIEWS}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Restore a copied or unpickled controller and remake its views into its own memory and robot."""
+        self.__dict__.update(state)
+        if "_memory" in state:
+            self._bind()
 
     def _start_funnel(self, funnel: Funnel) -> None:
         self.funnel = funnel

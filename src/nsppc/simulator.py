@@ -279,11 +279,8 @@ class Simulator:
         self.torque_limits, self._limits_name = self._check_limits(torque_limits)
         self._no_limits = np.full(self.plant.nv, np.inf)
         self._vector_space = self.plant.is_vector_space
-        self._physics: _Physics = self._select_physics()
         self._stages = np.empty((7, self.plant.nv))  # RK4 on a vector space: q₂, v₂, q₃, v₃, q₄, v₄, Σ w a
-        self._stage_rows = tuple(self._stages[:6])
-        # the end-effector frame's parent joint placement (live views into the plant's Data) and its offset there
-        self._frame_point = (*self.plant.frame_views()[2:], self.plant.frame_in_parent[3].copy())
+        self._bind()
         try:
             max_speed = float(max_speed)
         except (TypeError, ValueError):
@@ -363,6 +360,27 @@ class Simulator:
         if fext is None:
             return pin.aba(model, data, q, v, tau - tau_joint, _WORLD)  # a new array
         return pin.aba(model, data, q, v, tau - tau_joint, fext, _WORLD)
+
+    _DERIVED = ("_physics", "_stage_rows", "_frame_point")
+
+    def _bind(self) -> None:
+        """What the physics works through, derived from the rest (at construction, and again after a copy).
+
+        The physics chosen for the plant and integrator, the rows of the RK4 stage array (views), and the frame's
+        parent joint placement (live views into the plant's ``Data``) with the frame's offset in that joint.
+        """
+        self._physics: _Physics = self._select_physics()
+        self._stage_rows = tuple(self._stages[:6])
+        self._frame_point = (*self.plant.frame_views()[2:], self.plant.frame_in_parent[3].copy())
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The simulator without its views (for ``copy.deepcopy`` and pickle; :meth:`__setstate__` remakes them)."""
+        return {key: value for key, value in self.__dict__.items() if key not in self._DERIVED}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Restore a copied or unpickled simulator and remake its views into its own arrays and plant."""
+        self.__dict__.update(state)
+        self._bind()
 
     def _select_physics(self) -> _Physics:
         """The physics of one control period for this plant and integrator, chosen once (see :meth:`_rk4_physics`)."""
