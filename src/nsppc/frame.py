@@ -73,6 +73,7 @@ def frame_kernel(
         if support[j] == 0.0:
             for a in range(6):
                 J6[a, j] = 0.0
+                J6dot[a, j] = 0.0
             continue
         wx, wy, wz = joint_J[3, j], joint_J[4, j], joint_J[5, j]
         J6[0, j] = joint_J[0, j] + wy * pz - wz * py
@@ -82,10 +83,8 @@ def frame_kernel(
         vx += J6[0, j] * v[j]
         vy += J6[1, j] * v[j]
         vz += J6[2, j] * v[j]
-    for j in range(n):
+    for j in range(n):  # a second pass: J̇ needs the whole ṗ
         if support[j] == 0.0:
-            for a in range(6):
-                J6dot[a, j] = 0.0
             continue
         wx, wy, wz = joint_J[3, j], joint_J[4, j], joint_J[5, j]
         dx, dy, dz = joint_Jdot[3, j], joint_Jdot[4, j], joint_Jdot[5, j]

@@ -402,7 +402,7 @@ class Simulator:
 
         ``aba`` in the world convention leaves the joint placements of the state it was called at in ``Data``: the
         task position at ``q`` is read there after the first stage, from live views of the frame's parent joint
-        placement (0.3 µs instead of 1.1 µs with its own forward kinematics on the planar arm).
+        placement (0.39 µs instead of about 1.05 µs for forward kinematics and a row assignment on the planar arm).
 
         Args:
             q: Configuration at ``t``.
@@ -455,7 +455,7 @@ class Simulator:
                     self.model, self.data, q, v, tau - bound.joint_torque(t + i * h) if bound.active else tau, _WORLD
                 )
             if i == 0 and position is not None:
-                self._read_position(position)
+                _point_position(*self._frame_point, position)
             q_next, v_next = np.empty(n), np.empty(n)
             status = _euler_step(q, v, a, h, self.max_speed, q_next, v_next)
             q, v = q_next, v_next
@@ -470,7 +470,7 @@ class Simulator:
             for i in range(self.substeps):
                 a = accel(q, v, tau, t + i * h)
                 if i == 0 and position is not None:
-                    self._read_position(position)
+                    _point_position(*self._frame_point, position)
                 v = v + h * a
                 q = pin.integrate(model, q, h * v)
             return q, v, _state_kernel(q, v, self.max_speed)
@@ -480,7 +480,7 @@ class Simulator:
             v1 = v
             a1 = accel(q, v1, tau, ts)
             if i == 0 and position is not None:
-                self._read_position(position)
+                _point_position(*self._frame_point, position)
             v2 = v + half * a1
             a2 = accel(pin.integrate(model, q, half * v1), v2, tau, ts + half)
             v3 = v + half * a2
@@ -490,10 +490,6 @@ class Simulator:
             q = pin.integrate(model, q, (h / 6.0) * (v1 + 2.0 * v2 + 2.0 * v3 + v4))
             v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         return q, v, _state_kernel(q, v, self.max_speed)
-
-    def _read_position(self, out: FloatArray) -> None:
-        """The task position of the joint placements in ``Data`` (left there by ``aba``) into ``out`` [m]."""
-        _point_position(*self._frame_point, out)
 
     def saturate(self, tau: FloatArray) -> tuple[FloatArray, bool]:
         """Clip a torque to the torque limits.
