@@ -605,12 +605,17 @@ def test_logged_task_position_is_that_of_the_logged_configuration(
     np.testing.assert_allclose(log.x, np.array([planar.task_position(q) for q in log.q]), rtol=0, atol=1e-14)
 
 
-def test_a_continuous_joint_is_not_a_vector_space(tmp_path: Path) -> None:
-    urdf = (Path(__file__).parents[1] / "urdf/planar3/planar3.urdf").read_text()
+def continuous_planar(tmp_path: Path) -> Robot:
+    """The planar arm with its first joint made continuous (``nq = nv + 1``)."""
+    urdf = PLANAR_URDF.read_text()
     first = urdf.index('type="revolute"')
     path = tmp_path / "continuous.urdf"
     path.write_text(urdf[:first] + 'type="continuous"' + urdf[first + len('type="revolute"') :])
-    robot = Robot.from_urdf(path, "ee", "xy", gravity=[0.0, -9.81, 0.0])
+    return Robot.from_urdf(path, "ee", "xy", gravity=[0.0, -9.81, 0.0])
+
+
+def test_a_continuous_joint_is_not_a_vector_space(tmp_path: Path) -> None:
+    robot = continuous_planar(tmp_path)
     assert robot.nq == robot.nv + 1
     simulator = Simulator(robot, dt=0.01)
     assert not simulator._vector_space and simulator._physics == simulator._manifold_physics
@@ -622,11 +627,7 @@ def test_ppc_holds_a_set_point_on_an_arm_with_a_continuous_joint(tmp_path: Path)
     # q has one more entry than v: the posture error comes from pin.difference, not q − q_d.
     from nsppc import PPCController, PPCParams, Setpoints
 
-    urdf = (Path(__file__).parents[1] / "urdf/planar3/planar3.urdf").read_text()
-    first = urdf.index('type="revolute"')
-    path = tmp_path / "continuous.urdf"
-    path.write_text(urdf[:first] + 'type="continuous"' + urdf[first + len('type="revolute"') :])
-    robot = Robot.from_urdf(path, "ee", "xy", gravity=[0.0, -9.81, 0.0])
+    robot = continuous_planar(tmp_path)
     assert not robot.is_vector_space
     q0 = robot.integrate(pin.neutral(robot.model), np.array([0.5, 1.3, 1.3]))
     target = robot.task_position(q0) + np.array([0.01, -0.01])
