@@ -43,6 +43,7 @@ FUNNEL_RECOVERIES: tuple[str, ...] = ("widen", "clamp")
 SAMPLE_TIME_LIMIT = 0.15
 Gain = float | tuple[float, ...] | tuple[tuple[float, ...], ...]
 _NO_ROTATION = np.eye(3)
+_new_tuple = tuple.__new__
 
 
 def _memory_block(memory: FloatArray, layout: dict[str, tuple[int, int]], name: str) -> FloatArray:
@@ -421,7 +422,6 @@ class PPCController:
         self._layout = law.diagnostics_layout(n, m)
         self._position_rows = self.robot.position_rows
         self._vector_space = self.robot.is_vector_space
-        self._n = n
         self._margin_index = self._layout["margin"][0]
         self._inside_index = self._layout["inside"][0]
         self._observer_state = self.observer.state
@@ -440,14 +440,13 @@ class PPCController:
         self._funnel_rows = narrow[law.FUNNEL_ROWS : law.FUNNEL_ROWS + 3]
         self._Z = wide[2 * n : 2 * n + n - m].T  # the kernel keeps the basis as rows
         self._diagnostics = _memory_block(memory, layout, "diagnostics")
-        start = layout["tau"][0]  # tau and the diagnostics are adjacent blocks: one copy returns both
-        self._output = memory[start : start + n + layout["diagnostics"][1]]
+        self._tau = _memory_block(memory, layout, "tau")
         # the step reads the frame's terms where Robot.dynamics_terms leaves them (live views into its Data)
         self._joint_J, self._joint_Jdot, self._parent_rotation, self._parent_translation = self.robot.frame_views()
         if self.basis._previous is not None:
             self.basis._previous = self._Z
 
-    _VIEWS = ("_scalars", "_funnel_rows", "_Z", "_diagnostics", "_output", "_joint_J", "_joint_Jdot",
+    _VIEWS = ("_scalars", "_funnel_rows", "_Z", "_diagnostics", "_tau", "_joint_J", "_joint_Jdot",
               "_parent_rotation", "_parent_translation")  # fmt: skip
 
     def __getstate__(self) -> dict[str, Any]:
@@ -531,8 +530,8 @@ class PPCController:
                 check_measured_state(q, v, t)  # a non-finite measurement makes everything non-finite
         self.basis._previous = self._Z
         self._t_previous = t
-        output = self._output.copy()
-        return Command(output[: self._n], Diagnostics(output[self._n :], self._layout))
+        # Command is a named tuple: built from its fields without its Python-level __new__ (0.1 µs less)
+        return _new_tuple(Command, (self._tau.copy(), Diagnostics(self._diagnostics.copy(), self._layout)))
 
     def _error(self, q: FloatArray, v: FloatArray, ref: RefSample) -> FloatArray:
         """The task error ``e`` of the state against a reference sample (where a funnel starts; rare)."""
