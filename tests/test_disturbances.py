@@ -125,6 +125,22 @@ def test_kept_joint_torque_equals_a_fresh_evaluation_in_any_order(planar: Robot)
         np.testing.assert_array_equal(bound.joint_torque(float(t)), expected)
 
 
+def test_joint_torques_are_those_of_the_three_stage_times(planar: Robot) -> None:
+    # One call for an RK4 step's stage times; the same array for all three while the torque holds over the step.
+    disturbances = [JointTorque([1.0, 2.0, 3.0], Windows(((0.5, 1.5), (2.0, 3.0)))),
+                    JointTorque([0.0, -4.0, 1.0], Window(1.0, 2.5, ramp=0.3))]  # fmt: skip
+    bound, fresh = bind_disturbances(disturbances, planar), bind_disturbances(disturbances, planar)
+    h, shared = 0.01, 0
+    for t in np.arange(0.0, 3.5, h / 3):
+        torques = bound.joint_torques(float(t), h)
+        for torque, s in zip(torques, (t, t + 0.5 * h, t + h), strict=True):
+            np.testing.assert_array_equal(torque, fresh.joint_torque(float(s)))
+        if torques[0] is torques[2]:
+            shared += 1
+            np.testing.assert_array_equal(torques[0], fresh.joint_torque(float(t + 0.3 * h)))
+    assert 0.5 * len(np.arange(0.0, 3.5, h / 3)) < shared < len(np.arange(0.0, 3.5, h / 3))  # held, not always
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [

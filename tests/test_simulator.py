@@ -15,7 +15,7 @@ import pytest
 from nsppc.atomic import atomic_open, atomic_write_bytes
 from nsppc.disturbances import Disturbance, JointTorque, PointForce, Window
 from nsppc.errors import SimulationDiverged, SimulationError
-from nsppc.protocol import Command, Controller
+from nsppc.protocol import Command, Controller, Diagnostics
 from nsppc.robot import Robot
 from nsppc.simlog import SimLog
 from nsppc.simulator import Simulator
@@ -421,6 +421,55 @@ def test_changing_diagnostics_are_rejected(planar: Robot) -> None:
 
     with pytest.raises(SimulationError, match=r"diagnostic 'a' has shape \(3,\) at t=0.02 s, was \(2,\)"):
         sim.run(FnController(shapes), np.zeros(3), np.zeros(3), 1.0)
+
+
+def test_diagnostics_that_change_size_are_rejected(planar: Robot) -> None:
+    # Diagnostics with the first step's layout are copied as one row in the log kernel, which checks the width.
+    layout = {"a": (0, 2)}
+
+    def sizes(t: float, q: np.ndarray, v: np.ndarray) -> Command:
+        return Command(np.zeros(3), Diagnostics(np.zeros(2 if t < 0.02 else 3), layout))
+
+    with pytest.raises(SimulationError, match=r"returned 3 diagnostics at t=0.02 s, 2 at the first step"):
+        Simulator(planar, dt=0.01).run(FnController(sizes), np.zeros(3), np.zeros(3), 1.0)
+
+
+def test_settings_are_fixed_at_construction(planar: Robot) -> None:
+    sim = Simulator(planar, dt=0.01, max_speed=50.0)
+    for name, value in (("max_speed", 5.0), ("dt", 0.02), ("substeps", 2), ("integrator", "euler"),
+                        ("disturbances", ()), ("torque_limits", None), ("measurement_delay", 1)):  # fmt: skip
+        with pytest.raises(AttributeError, match=rf"Simulator\.{name} is fixed at construction"):
+            setattr(sim, name, value)
+    assert sim.max_speed == 50.0 and sim.dt == 0.01
+    with pytest.raises(SimulationDiverged, match=r"exceeds max_speed .* > 50 \(joint"):
+        sim.run(FnController(lambda t, q, v: np.array([1e5, 0.0, 0.0])), np.zeros(3), np.zeros(3), 1.0)
+
+
+@pytest.mark.parametrize("physics_dt", [0.005, 0.0025])
+def test_direct_rk4_equals_rk4_through_the_acceleration(planar: Robot, physics_dt: float) -> None:
+    # Without point forces RK4 calls aba itself, with the stage torques formed once (the first one in the log
+    # kernel); through _acceleration every stage forms its own: the same numbers.
+    disturbances = [JointTorque(np.array([1.0, -2.0, 0.5]), Window(0.1, 0.3, ramp=0.05)),
+                    JointTorque(np.array([0.0, 3.0, 0.0]), Window(0.2, 0.35))]  # fmt: skip
+    direct = Simulator(planar, dt=0.005, physics_dt=physics_dt, disturbances=disturbances)
+    general = Simulator(planar, dt=0.005, physics_dt=physics_dt, disturbances=disturbances)
+    assert direct._physics != direct._rk4_physics
+    general._physics = general._rk4_physics
+    q0, v0 = np.array([0.2, -0.4, 0.6]), np.array([1.0, 0.5, -1.0])
+    a, b = direct.run(zero(3), q0, v0, duration=0.5), general.run(zero(3), q0, v0, duration=0.5)
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.v, b.v)
+    np.testing.assert_array_equal(a.x, b.x)
+    tau = np.array([0.5, -1.0, 0.2])
+    first, second, other = (
+        direct.step(q0, v0, tau, 0.28),
+        direct.step(q0, v0, tau, 0.28),
+        general.step(q0, v0, tau, 0.28),
+    )
+    assert first[0] is not second[0] and first[1] is not second[1]  # step returns new arrays
+    for state in (second, other):
+        np.testing.assert_array_equal(first[0], state[0])
+        np.testing.assert_array_equal(first[1], state[1])
 
 
 # ---------------------------------------------------------------------- logs and atomic files

@@ -354,6 +354,17 @@ class BoundDisturbances:
         self._joint_torque = np.zeros(self.nv) if total is None else total
         return self._joint_torque
 
+    def joint_torques(self, t: float, h: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """:meth:`joint_torque` at ``t``, ``t + h/2`` and ``t + h`` [s]: the stage times of an RK4 step of ``h``.
+
+        One call: while the value at ``t`` holds up to ``t + h`` the three are the same array (do not modify it).
+        """
+        at_start = self.joint_torque(t)
+        lo, hi = self._steady
+        if lo <= t and t + h < hi:
+            return at_start, at_start, at_start
+        return at_start, self.joint_torque(t + 0.5 * h), self.joint_torque(t + h)
+
     def local_wrenches(self, data: pin.Data, t: float) -> FloatArray | None:
         """The point forces as spatial forces in each joint's local frame, ``(njoints, 6)`` (linear, angular).
 

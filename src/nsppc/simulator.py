@@ -36,9 +36,11 @@ __all__ = ["INTEGRATORS", "IntegratorName", "Simulator"]
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 BoolArray = np.ndarray[Any, np.dtype[np.bool_]]
 IntegratorName = Literal["rk4", "euler"]
-#: One control period of physics: ``(q, v, tau, t, position out or None) -> (q, v, state code)``.
+#: One control period of physics: ``(q, v, tau, tau_net, t, positions, row, q_out, v_out) -> state code`` (see
+#: :meth:`Simulator._rk4_physics`).
 _Physics = Callable[
-    [FloatArray, FloatArray, FloatArray, float, "FloatArray | None"], tuple[FloatArray, FloatArray, int]
+    [FloatArray, FloatArray, FloatArray, "FloatArray | None", float, "FloatArray | None", int, FloatArray, FloatArray],
+    int,
 ]
 INTEGRATORS: tuple[str, ...] = get_args(IntegratorName)
 
@@ -91,40 +93,69 @@ def _log_step(
     v: FloatArray,
     tau_cmd: FloatArray,
     disturbance: FloatArray,
-    limits: FloatArray,
     log_q: FloatArray,
-    log_v: FloatArray,
-    log_cmd: FloatArray,
-    log_d: FloatArray,
-    log_tau: FloatArray,
+    log_joint: FloatArray,
     log_saturated: BoolArray,
+    table: FloatArray,
+    row: FloatArray,
+    torques: FloatArray,
 ) -> int:
-    """Write row ``k`` of a run's log: the state, the command, the disturbance and the saturated torque.
+    """Write row ``k`` of a run's log, and the torques of the period for the physics.
 
-    One compiled call instead of six NumPy row assignments (about 0.18 µs each).
+    One compiled call instead of seven NumPy row assignments (about 0.18 µs each) and a subtraction (about
+    0.4 µs); the arrays come in blocks, as each array argument costs about 0.07 µs of dispatch.
+
+    Args:
+        k: The row.
+        q: Configuration.
+        v: Velocity.
+        tau_cmd: Commanded torque [N m].
+        disturbance: Disturbance torque [N m].
+        log_q: The configurations ``(steps, nq)``.
+        log_joint: The velocities, commanded torques, disturbances and saturated torques ``(4, steps, nv)``.
+        log_saturated: The saturation flags ``(steps,)``.
+        table: The controller's diagnostics ``(steps, w)``; receives ``row`` in row ``k`` (``w = 0``: nothing).
+        row: The step's diagnostics ``(w,)``.
+        torques: ``(3, nv)``: the torque limits (in; ``inf`` for none), the saturated torque (out) and the
+            saturated torque minus ``disturbance`` (out; with joint-torque disturbances, the torque the physics'
+            first ``aba`` is given) [N m].
 
     Returns:
-        The :func:`_saturate_kernel` code of the command (−1: not finite; the torque row is then incomplete).
+        The :func:`_saturate_kernel` code of the command (−1: not finite; the torque rows are then incomplete), or
+        −2 if ``row`` does not have the width of ``table`` (nothing written).
     """
+    if row.shape[0] != table.shape[1]:
+        return -2
     for i in range(q.shape[0]):
         log_q[k, i] = q[i]
+    for i in range(row.shape[0]):
+        table[k, i] = row[i]
+    applied = torques[1]
+    clipped = _saturate_kernel(tau_cmd, torques[0], applied)
     for i in range(v.shape[0]):
-        log_v[k, i] = v[i]
-        log_cmd[k, i] = tau_cmd[i]
-        log_d[k, i] = disturbance[i]
-    clipped = _saturate_kernel(tau_cmd, limits, log_tau[k])
+        log_joint[0, k, i] = v[i]
+        log_joint[1, k, i] = tau_cmd[i]
+        log_joint[2, k, i] = disturbance[i]
+        log_joint[3, k, i] = applied[i]
+        torques[2, i] = applied[i] - disturbance[i]
     log_saturated[k] = clipped == 1
     return clipped
 
 
 @kernel
-def _point_position(rotation: FloatArray, translation: FloatArray, offset: FloatArray, out: FloatArray) -> None:
-    """The first ``len(out)`` rows of ``rotation · offset + translation``: a point fixed in a joint, in the world."""
-    for a in range(out.shape[0]):
+def _point_position(
+    rotation: FloatArray, translation: FloatArray, offset: FloatArray, positions: FloatArray, row: int
+) -> None:
+    """A point fixed in a joint, in the world, into row ``row`` of ``positions`` [m].
+
+    The row is the first columns of ``rotation · offset + translation`` (the joint's world placement and the
+    point's offset in the joint).
+    """
+    for a in range(positions.shape[1]):
         s = translation[a]
         for b in range(3):
             s += rotation[a, b] * offset[b]
-        out[a] = s
+        positions[row, a] = s
 
 
 @kernel
@@ -143,43 +174,62 @@ def _euler_step(
 
 
 @kernel
-def _rk4_stage(
-    q: FloatArray, v: FloatArray, stages: FloatArray, acceleration: FloatArray, stage: int, h: float
-) -> None:
+def _rk4_stage(stages: FloatArray, acceleration: FloatArray, stage: int, h: float) -> None:
     """The state of RK4 stage ``stage + 1`` on a vector space, from stage ``stage``'s velocity and acceleration.
 
-    ``stages`` holds the stage states as rows ``q₂, v₂, q₃, v₃, q₄, v₄``, then the weighted sum of the stage
-    accelerations so far (``a₁ + 2a₂ + 2a₃`` after stage 3, for :func:`_rk4_combine`); stage 1's velocity is
-    ``v``. Stages 2 and 3 are half a step ``h`` [s] from ``(q, v)``, stage 4 a whole step.
+    ``stages`` holds the rows ``q, v`` (the start of the step: stage 1), then the stage states ``q₂, v₂, q₃, v₃,
+    q₄, v₄``, then the weighted sum of the stage accelerations so far (``a₁ + 2a₂ + 2a₃`` after stage 3, for
+    :func:`_rk4_combine`). Stages 2 and 3 are half a step ``h`` [s] from ``(q, v)``, stage 4 a whole step. The
+    kernels of the step take the start state from ``stages`` (one array argument instead of two: about 0.07 µs
+    less per call and per array).
     """
-    row = 2 * (stage - 1)  # where the new stage's q goes; its v goes in the next row
+    row = 2 * stage  # where the new stage's q goes; its v goes in the next row
     step = h if stage == 3 else 0.5 * h
+    for i in range(stages.shape[1]):
+        stages[row, i] = stages[0, i] + step * stages[row - 1, i]
+        stages[row + 1, i] = stages[1, i] + step * acceleration[i]
+        stages[8, i] = acceleration[i] if stage == 1 else stages[8, i] + 2.0 * acceleration[i]
+
+
+@kernel
+def _rk4_start(q: FloatArray, v: FloatArray, stages: FloatArray, acceleration: FloatArray, h: float) -> None:
+    """Stage 1 of an RK4 step on a vector space: ``(q, v)`` into the first rows of ``stages``, then stage 2."""
     for i in range(q.shape[0]):
-        velocity = v[i] if stage == 1 else stages[row - 1, i]
-        stages[row, i] = q[i] + step * velocity
-        stages[row + 1, i] = v[i] + step * acceleration[i]
-        stages[6, i] = acceleration[i] if stage == 1 else stages[6, i] + 2.0 * acceleration[i]
+        stages[0, i] = q[i]
+        stages[1, i] = v[i]
+    _rk4_stage(stages, acceleration, 1, h)
+
+
+@kernel
+def _rk4_start_with_position(
+    q: FloatArray,
+    v: FloatArray,
+    stages: FloatArray,
+    acceleration: FloatArray,
+    h: float,
+    rotation: FloatArray,
+    translation: FloatArray,
+    offset: FloatArray,
+    positions: FloatArray,
+    row: int,
+) -> None:
+    """:func:`_rk4_start` and :func:`_point_position` in one call (one dispatch less per period)."""
+    _rk4_start(q, v, stages, acceleration, h)
+    _point_position(rotation, translation, offset, positions, row)
 
 
 @kernel
 def _rk4_combine(
-    q: FloatArray,
-    v: FloatArray,
-    stages: FloatArray,
-    a4: FloatArray,
-    h: float,
-    max_speed: float,
-    q_out: FloatArray,
-    v_out: FloatArray,
+    stages: FloatArray, a4: FloatArray, h: float, max_speed: float, q_out: FloatArray, v_out: FloatArray
 ) -> int:
-    """The RK4 step on a vector space from the stage rows of :func:`_rk4_stage` and the last acceleration.
+    """The RK4 step on a vector space from the rows of :func:`_rk4_stage` and the last acceleration.
 
     Returns:
         The new state's :func:`_state_kernel` code (0: finite and within ``max_speed``).
     """
-    for i in range(v.shape[0]):
-        q_out[i] = q[i] + (h / 6.0) * (v[i] + 2.0 * stages[1, i] + 2.0 * stages[3, i] + stages[5, i])
-        v_out[i] = v[i] + (h / 6.0) * (stages[6, i] + a4[i])
+    for i in range(stages.shape[1]):
+        q_out[i] = stages[0, i] + (h / 6.0) * (stages[1, i] + 2.0 * stages[3, i] + 2.0 * stages[5, i] + stages[7, i])
+        v_out[i] = stages[1, i] + (h / 6.0) * (stages[8, i] + a4[i])
     return _state_kernel(q_out, v_out, max_speed)
 
 
@@ -198,7 +248,8 @@ class Simulator:
 
     The simulator keeps its own copy of the plant (model and data), so the controller's robot and the plant
     can differ (a controller built on a nominal model, a plant with scaled masses) and the simulator never
-    disturbs the data of the robot it was given.
+    disturbs the data of the robot it was given. The settings below are fixed at construction (setting one raises
+    ``AttributeError``): the physics is bound to them once.
 
     Attributes:
         plant: The simulator's private copy of the robot.
@@ -279,8 +330,7 @@ class Simulator:
         self.torque_limits, self._limits_name = self._check_limits(torque_limits)
         self._no_limits = np.full(self.plant.nv, np.inf)
         self._vector_space = self.plant.is_vector_space
-        self._stages = np.empty((7, self.plant.nv))  # RK4 on a vector space: q₂, v₂, q₃, v₃, q₄, v₄, Σ w a
-        self._bind()
+        self._stages = np.empty((9, self.plant.nv))  # RK4 on a vector space: q, v, q₂, v₂, q₃, v₃, q₄, v₄, Σ w a
         try:
             max_speed = float(max_speed)
         except (TypeError, ValueError):
@@ -293,6 +343,26 @@ class Simulator:
         self.seed = self._check_count(seed, "seed", "")
         self._nv = int(self.model.nv)
         self._nq = int(self.model.nq)
+        self._bind()
+
+    #: The settings, fixed at construction: the physics is bound to them (:meth:`_bind`).
+    _SETTINGS = frozenset(
+        ("plant", "model", "data", "dt", "physics_dt", "substeps", "integrator", "disturbances", "torque_limits",
+         "max_speed", "measurement_noise", "measurement_delay", "seed")
+    )  # fmt: skip
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        """Set an attribute, except a setting once set (:attr:`_SETTINGS`).
+
+        Raises:
+            AttributeError: ``name`` is a setting that was already set.
+        """
+        if name in self._SETTINGS and name in self.__dict__:
+            raise AttributeError(
+                f"Simulator.{name} is fixed at construction (the physics is bound to it); make a new Simulator "
+                "to change it"
+            )
+        super().__setattr__(name, value)
 
     @staticmethod
     def _check_noise(noise: tuple[float, float] | Sequence[float]) -> tuple[float, float]:
@@ -369,9 +439,9 @@ class Simulator:
         The physics chosen for the plant and integrator, the rows of the RK4 stage array (views), and the frame's
         parent joint placement (live views into the plant's ``Data``) with the frame's offset in that joint.
         """
-        self._physics: _Physics = self._select_physics()
-        self._stage_rows = tuple(self._stages[:6])
+        self._stage_rows = tuple(self._stages[2:8])
         self._frame_point = (*self.plant.frame_views()[2:], self.plant.frame_in_parent[3].copy())
+        self._physics: _Physics = self._select_physics()
 
     def __getstate__(self) -> dict[str, Any]:
         """The simulator without its views (for ``copy.deepcopy`` and pickle; :meth:`__setstate__` remakes them)."""
@@ -383,113 +453,205 @@ class Simulator:
         self._bind()
 
     def _select_physics(self) -> _Physics:
-        """The physics of one control period for this plant and integrator, chosen once (see :meth:`_rk4_physics`)."""
+        """The physics of one control period for this plant, integrator and disturbances, chosen once."""
         if not self._vector_space:
             return self._manifold_physics
-        return self._euler_physics if self.integrator == "euler" else self._rk4_physics
+        if self.integrator == "euler":
+            return self._euler_physics
+        return self._rk4_physics if self.disturbances.has_forces else self._direct_rk4()
 
     def _rk4_physics(
-        self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float, position: FloatArray | None = None
-    ) -> tuple[FloatArray, FloatArray, int]:
+        self,
+        q: FloatArray,
+        v: FloatArray,
+        tau: FloatArray,
+        tau_net: FloatArray | None,
+        t: float,
+        positions: FloatArray | None,
+        row: int,
+        q_out: FloatArray,
+        v_out: FloatArray,
+    ) -> int:
         """Integrate one control period under the held torque ``tau`` (no saturation) with RK4 on a vector space.
 
         On a configuration space that is a vector space (every joint revolute or prismatic: ``pin.integrate`` is
         ``q + dq``, checked at construction) the stage arithmetic runs in one compiled call per stage, writing
         into preallocated arrays, instead of NumPy operations (about 0.6 µs each on small arrays) and
-        ``pin.integrate`` calls; the result is the same (``tests/test_simulator.py``). Without point forces
-        ``aba`` is called directly, with the torque of each stage time formed once (once per period while the
-        joint-torque disturbance is steady).
+        ``pin.integrate`` calls; the result is the same (``tests/test_simulator.py``). Each stage's acceleration
+        comes from :meth:`_acceleration` (with point forces: forward kinematics, their wrenches and ``aba``);
+        without point forces the physics is :meth:`_direct_rk4`, the same steps with ``aba`` called directly.
 
         ``aba`` in the world convention leaves the joint placements of the state it was called at in ``Data``: the
         task position at ``q`` is read there after the first stage, from live views of the frame's parent joint
-        placement (0.39 µs instead of about 1.05 µs for forward kinematics and a row assignment on the planar arm).
+        placement, in the first stage's kernel (about 0.4 µs less than a call of its own, and 1 µs less than
+        forward kinematics and a row assignment on the planar arm).
 
         Args:
             q: Configuration at ``t``.
             v: Velocity at ``t``.
             tau: Applied torque [N m].
+            tau_net: ``tau`` minus the joint-torque disturbance at ``t`` [N m] if a run formed it, else ``None``
+                (read by :meth:`_direct_rk4` and :meth:`_euler_physics` only).
             t: Time [s].
-            position: If given, receives the task position at ``q`` [m].
+            positions: If given, receives the task position at ``q`` in row ``row`` [m].
+            row: The row of ``positions``.
+            q_out: Receives the configuration at ``t + dt`` (also the sub-steps' state; may be ``q``).
+            v_out: Receives the velocity at ``t + dt``.
 
         Returns:
-            ``(q, v)`` at ``t + dt`` (new arrays) and their :func:`_state_kernel` code (0: finite and within
-            ``max_speed``).
+            The :func:`_state_kernel` code of the new state (0: finite and within ``max_speed``).
         """
-        model, data, h, accel, bound = self.model, self.data, self._h, self._acceleration, self.disturbances
-        direct, active, aba, world = not bound.has_forces, bound.active, pin.aba, _WORLD
-        n, half, stages, status = q.shape[0], 0.5 * h, self._stages, 0
+        h, accel, stages, status = self._h, self._acceleration, self._stages, 0
+        half = 0.5 * h
         q2, v2, q3, v3, q4, v4 = self._stage_rows  # read by aba at once, free again after the call
-        tau_start = tau_mid = tau_end = tau
         for i in range(self.substeps):
             ts = t + i * h
-            if direct and active:
-                d_start, d_mid = bound.joint_torque(ts), bound.joint_torque(ts + half)
-                d_end = bound.joint_torque(ts + h)
-                tau_start = tau - d_start
-                tau_mid = tau_start if d_mid is d_start else tau - d_mid  # the same array while the torque is steady
+            a1 = accel(q, v, tau, ts)
+            if i == 0 and positions is not None:
+                _rk4_start_with_position(q, v, stages, a1, h, *self._frame_point, positions, row)
+            else:
+                _rk4_start(q, v, stages, a1, h)
+            _rk4_stage(stages, accel(q2, v2, tau, ts + half), 2, h)
+            _rk4_stage(stages, accel(q3, v3, tau, ts + half), 3, h)
+            status = _rk4_combine(stages, accel(q4, v4, tau, ts + h), h, self.max_speed, q_out, v_out)
+            q, v = q_out, v_out
+        return status
+
+    def _direct_rk4(self) -> _Physics:
+        """:meth:`_rk4_physics` without point forces, as a closure over what it works with (made by :meth:`_bind`).
+
+        ``aba`` is called directly, with the torques of the stage times formed once per sub-step (the same array
+        while the joint-torque disturbance is steady; a run hands in the first one, formed in its log kernel).
+        The closure reads no attribute and, with one sub-step per period, runs no loop: on the planar arm about
+        0.7 µs less per period than the method did, 0.4 µs of it the loop (measured).
+        """
+        model, data, h, substeps, max_speed = self.model, self.data, self._h, self.substeps, self.max_speed
+        active, joint_torques, aba, world = self.disturbances.active, self.disturbances.joint_torques, pin.aba, _WORLD
+        stages = self._stages
+        q2, v2, q3, v3, q4, v4 = self._stage_rows  # read by aba at once, free again after the call
+        rotation, translation, offset = self._frame_point
+
+        def substep(
+            q: FloatArray,
+            v: FloatArray,
+            tau: FloatArray,
+            tau_net: FloatArray | None,
+            t: float,
+            positions: FloatArray | None,
+            row: int,
+            q_out: FloatArray,
+            v_out: FloatArray,
+        ) -> int:
+            tau_start = tau_mid = tau_end = tau
+            if active:
+                d_start, d_mid, d_end = joint_torques(t, h)
+                tau_start = tau - d_start if tau_net is None else tau_net
+                tau_mid = tau_start if d_mid is d_start else tau - d_mid  # the same array while it is steady
                 tau_end = tau_mid if d_end is d_mid else tau - d_end
-            a1 = aba(model, data, q, v, tau_start, world) if direct else accel(q, v, tau, ts)
-            if i == 0 and position is not None:
-                _point_position(*self._frame_point, position)
-            _rk4_stage(q, v, stages, a1, 1, h)
-            a2 = aba(model, data, q2, v2, tau_mid, world) if direct else accel(q2, v2, tau, ts + half)
-            _rk4_stage(q, v, stages, a2, 2, h)
-            a3 = aba(model, data, q3, v3, tau_mid, world) if direct else accel(q3, v3, tau, ts + half)
-            _rk4_stage(q, v, stages, a3, 3, h)
-            a4 = aba(model, data, q4, v4, tau_end, world) if direct else accel(q4, v4, tau, ts + h)
-            q_next, v_next = np.empty(n), np.empty(n)
-            status = _rk4_combine(q, v, stages, a4, h, self.max_speed, q_next, v_next)
-            q, v = q_next, v_next
-        return q, v, status
+            a1 = aba(model, data, q, v, tau_start, world)
+            if positions is None:
+                _rk4_start(q, v, stages, a1, h)
+            else:
+                _rk4_start_with_position(q, v, stages, a1, h, rotation, translation, offset, positions, row)
+            _rk4_stage(stages, aba(model, data, q2, v2, tau_mid, world), 2, h)
+            _rk4_stage(stages, aba(model, data, q3, v3, tau_mid, world), 3, h)
+            return _rk4_combine(stages, aba(model, data, q4, v4, tau_end, world), h, max_speed, q_out, v_out)
+
+        if substeps == 1:
+            return substep
+
+        def substeps_rk4(
+            q: FloatArray,
+            v: FloatArray,
+            tau: FloatArray,
+            tau_net: FloatArray | None,
+            t: float,
+            positions: FloatArray | None,
+            row: int,
+            q_out: FloatArray,
+            v_out: FloatArray,
+        ) -> int:
+            status = substep(q, v, tau, tau_net, t, positions, row, q_out, v_out)
+            for i in range(1, substeps):
+                status = substep(q_out, v_out, tau, None, t + i * h, None, 0, q_out, v_out)
+            return status
+
+        return substeps_rk4
 
     def _euler_physics(
-        self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float, position: FloatArray | None = None
-    ) -> tuple[FloatArray, FloatArray, int]:
+        self,
+        q: FloatArray,
+        v: FloatArray,
+        tau: FloatArray,
+        tau_net: FloatArray | None,
+        t: float,
+        positions: FloatArray | None,
+        row: int,
+        q_out: FloatArray,
+        v_out: FloatArray,
+    ) -> int:
         """:meth:`_rk4_physics` with semi-implicit Euler: one compiled call per sub-step."""
-        bound, h, n, status = self.disturbances, self._h, q.shape[0], 0
+        bound, h, status = self.disturbances, self._h, 0
         for i in range(self.substeps):
             if bound.has_forces:
                 a = self._acceleration(q, v, tau, t + i * h)
             else:
-                a = pin.aba(
-                    self.model, self.data, q, v, tau - bound.joint_torque(t + i * h) if bound.active else tau, _WORLD
-                )
-            if i == 0 and position is not None:
-                _point_position(*self._frame_point, position)
-            q_next, v_next = np.empty(n), np.empty(n)
-            status = _euler_step(q, v, a, h, self.max_speed, q_next, v_next)
-            q, v = q_next, v_next
-        return q, v, status
+                if not bound.active:
+                    net = tau
+                elif i == 0 and tau_net is not None:
+                    net = tau_net
+                else:
+                    net = tau - bound.joint_torque(t + i * h)
+                a = pin.aba(self.model, self.data, q, v, net, _WORLD)
+            if i == 0 and positions is not None:
+                _point_position(*self._frame_point, positions, row)
+            status = _euler_step(q, v, a, h, self.max_speed, q_out, v_out)  # elementwise: may alias q, v
+            q, v = q_out, v_out
+        return status
 
     def _manifold_physics(
-        self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float, position: FloatArray | None
-    ) -> tuple[FloatArray, FloatArray, int]:
-        """:meth:`_rk4_physics` or :meth:`_euler_physics` on a configuration manifold: ``pin.integrate`` steps."""
+        self,
+        q: FloatArray,
+        v: FloatArray,
+        tau: FloatArray,
+        tau_net: FloatArray | None,
+        t: float,
+        positions: FloatArray | None,
+        row: int,
+        q_out: FloatArray,
+        v_out: FloatArray,
+    ) -> int:
+        """:meth:`_rk4_physics` or :meth:`_euler_physics` on a configuration manifold: ``pin.integrate`` steps.
+
+        ``tau_net`` is not read: every stage forms its torque in :meth:`_acceleration`.
+        """
         model, h, accel = self.model, self._h, self._acceleration
         if self.integrator == "euler":
             for i in range(self.substeps):
                 a = accel(q, v, tau, t + i * h)
-                if i == 0 and position is not None:
-                    _point_position(*self._frame_point, position)
+                if i == 0 and positions is not None:
+                    _point_position(*self._frame_point, positions, row)
                 v = v + h * a
                 q = pin.integrate(model, q, h * v)
-            return q, v, _state_kernel(q, v, self.max_speed)
-        half = 0.5 * h
-        for i in range(self.substeps):
-            ts = t + i * h
-            v1 = v
-            a1 = accel(q, v1, tau, ts)
-            if i == 0 and position is not None:
-                _point_position(*self._frame_point, position)
-            v2 = v + half * a1
-            a2 = accel(pin.integrate(model, q, half * v1), v2, tau, ts + half)
-            v3 = v + half * a2
-            a3 = accel(pin.integrate(model, q, half * v2), v3, tau, ts + half)
-            v4 = v + h * a3
-            a4 = accel(pin.integrate(model, q, h * v3), v4, tau, ts + h)
-            q = pin.integrate(model, q, (h / 6.0) * (v1 + 2.0 * v2 + 2.0 * v3 + v4))
-            v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        return q, v, _state_kernel(q, v, self.max_speed)
+        else:
+            half = 0.5 * h
+            for i in range(self.substeps):
+                ts = t + i * h
+                v1 = v
+                a1 = accel(q, v1, tau, ts)
+                if i == 0 and positions is not None:
+                    _point_position(*self._frame_point, positions, row)
+                v2 = v + half * a1
+                a2 = accel(pin.integrate(model, q, half * v1), v2, tau, ts + half)
+                v3 = v + half * a2
+                a3 = accel(pin.integrate(model, q, half * v2), v3, tau, ts + half)
+                v4 = v + h * a3
+                a4 = accel(pin.integrate(model, q, h * v3), v4, tau, ts + h)
+                q = pin.integrate(model, q, (h / 6.0) * (v1 + 2.0 * v2 + 2.0 * v3 + v4))
+                v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        q_out[:] = q
+        v_out[:] = v
+        return _state_kernel(q_out, v_out, self.max_speed)
 
     def saturate(self, tau: FloatArray) -> tuple[FloatArray, bool]:
         """Clip a torque to the torque limits.
@@ -534,8 +696,9 @@ class Simulator:
             applied = np.empty(self._nv)
             if _saturate_kernel(tau_array, self._bounds(), applied) < 0:
                 applied = np.clip(tau_array, -self._bounds(), self._bounds())  # NaN stays NaN: the state blows up
-        q, v, _ = self._physics(q, v, applied, float(t), None)
-        return q, v
+        q_out, v_out = np.empty(self._nq), np.empty(self._nv)
+        self._physics(q, v, applied, None, float(t), None, 0, q_out, v_out)
+        return q_out, v_out
 
     def acceleration(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float = 0.0) -> FloatArray:
         """The plant's joint acceleration ``q̈`` at ``(q, v)`` under ``tau`` (unsaturated) and disturbances.
@@ -640,10 +803,8 @@ class Simulator:
 
         log_t = t0 + self.dt * np.arange(steps, dtype=float)
         log_q = np.empty((steps, nq))
-        log_v = np.empty((steps, nv))
-        log_tau = np.empty((steps, nv))
-        log_cmd = np.empty((steps, nv))
-        log_d = np.empty((steps, nv))
+        log_joint = np.empty((4, steps, nv))  # one block for _log_step
+        log_v, log_cmd, log_d, log_tau = log_joint
         log_x = np.empty((steps, m))
         log_sat = np.zeros(steps, dtype=bool)
         diagnostics: dict[str, Any] = {}  # arrays by key, and the row table of Diagnostics (see _record)
@@ -696,13 +857,20 @@ class Simulator:
         every = max(1, steps // _PROGRESS_REPORTS)
         if progress is not None:
             progress(0.0)
-        bound, limits, zero = self.disturbances, self._bounds(), np.zeros(nv)
+        bound, zero = self.disturbances, np.zeros(nv)
         has_forces, active, physics, dt = bound.has_forces, bound.active, self._physics, self.dt
         exact = self.measurement_delay == 0 and self.measurement_noise == (0.0, 0.0)  # the controller sees (q, v)
+        times = log_t.tolist()  # the same floats, read faster
+        # The state alternates between two pairs of arrays: the physics writes the next state while reading this one.
+        states = ((np.empty(nq), np.empty(nv)), (np.empty(nq), np.empty(nv)))
+        torques = np.empty((3, nv))  # the limits, and the applied and net torques of the period (_log_step)
+        torques[0] = self._bounds()
+        applied, tau_net = torques[1], torques[2]
+        no_table, no_row = np.empty((0, 0)), np.empty(0)
         table: np.ndarray[Any, Any] | None = None  # the diagnostics' row table, when they come as Diagnostics
         layout = None
         for k in range(steps):
-            t = float(log_t[k])
+            t = times[k]
             if k > 0:  # step 0 uses the measurement the controller was reset with
                 measured = (q, v) if exact else measure(q, v)
             command = controller.compute(t, measured[0].copy(), measured[1].copy())
@@ -715,17 +883,26 @@ class Simulator:
                 disturbance = bound.equivalent_torque(self.model, self.data, q, t)
             else:
                 disturbance = bound.joint_torque(t) if active else zero
-            if _log_step(k, q, v, tau_cmd, disturbance, limits, log_q, log_v, log_cmd, log_d, log_tau, log_sat) < 0:
-                message = f"tau not finite at t={t:.6g} s (controller {name}: {tau_cmd.tolist()})"
-                raise SimulationDiverged(message, time=t, quantity="tau", log=make_log(k, message))
             values = command.diagnostics
             if table is not None and type(values) is Diagnostics and values.layout is layout:
-                table[k] = values.vector
+                rows, row = table, values.vector  # copied by _log_step
             else:
                 self._record(diagnostics, values, k, steps, t, name)
                 table, layout = diagnostics.get(_TABLE), diagnostics.get(_LAYOUT)
+                rows, row = no_table, no_row
+            code = _log_step(k, q, v, tau_cmd, disturbance, log_q, log_joint, log_sat, rows, row, torques)
+            if code < 0:
+                if code == -2:
+                    raise SimulationError(
+                        f"controller {name} returned {row.shape[0]} diagnostics at t={t:.6g} s, "
+                        f"{rows.shape[1]} at the first step (same layout)"
+                    )
+                message = f"tau not finite at t={t:.6g} s (controller {name}: {tau_cmd.tolist()})"
+                raise SimulationDiverged(message, time=t, quantity="tau", log=make_log(k, message))
 
-            q, v, state = physics(q, v, log_tau[k], t, log_x[k])
+            q_next, v_next = states[k & 1]
+            state = physics(q, v, applied, tau_net, t, log_x, k, q_next, v_next)
+            q, v = q_next, v_next
             found = None if state == 0 else self._divergence(q, v, t + dt)
             if found is not None:
                 quantity, message = found
@@ -752,7 +929,7 @@ class Simulator:
         past: deque[tuple[FloatArray, FloatArray]] = deque(((q0, v0),) * delay, maxlen=delay + 1)
 
         def measure(q: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
-            past.append((q, v))
+            past.append((q.copy(), v.copy()) if delay else (q, v))  # a run reuses its state arrays
             q_seen, v_seen = past[0]
             if not noisy:
                 return q_seen, v_seen
