@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from nsppc import Robot
 from nsppc.speed import StepTiming, chain_urdf, markdown_table, time_robot
@@ -28,3 +29,14 @@ def test_time_robot_fills_every_field(tmp_path: Path) -> None:
     assert timing.control.min <= timing.control.median <= timing.control.p90
     table = markdown_table([timing], "test machine")
     assert "| planar3 | xy | 3 |" in table and "test machine" in table
+
+
+def test_paper_run_timing_reports_every_phase_and_the_median_simulation() -> None:
+    from nsppc.speed import time_paper_run
+
+    record = time_paper_run(repeats=2)
+    for phase in ("simulation", "metrics", "plots", "replay"):
+        assert record[f"{phase}_s"] > 0, phase
+    assert record["simulated_s"] == pytest.approx(30.0) and record["simulation_repeats"] == 2
+    assert 0 < record["simulation_min_s"] <= record["simulation_median_s"]
+    assert record["real_time_factor"] == record["simulated_s"] / record["simulation_median_s"]

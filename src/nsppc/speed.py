@@ -14,7 +14,8 @@ For each robot and task, in one process, after a warm-up, over many repetitions 
 * ``ratio = step_us / floor_us``.
 
 Robots: the planar arm (``xy``), the Panda (``xyz``, ``pose``) and generated serial chains of 20 and 50 revolute
-joints (``pose``). Also the wall time and peak memory of ``nsppc run`` on the paper's planar scenario, by phase.
+joints (``pose``). Also the wall time and peak memory of ``nsppc run`` on the paper's planar scenario, by phase,
+and its simulation's real-time factor (median of repeated runs: :func:`time_paper_run`).
 Timings are measurements for this machine, never asserted by tests.
 """
 
@@ -170,10 +171,16 @@ def time_robot(name: str, robot: Robot, q: np.ndarray[Any, Any], repetitions: in
     return StepTiming(name, robot.task, robot.nv, f.median, c.median, s.median, s.median / f.median, f, c, s)
 
 
-def time_paper_run() -> dict[str, float]:
-    """Wall time of ``nsppc run`` on the paper's planar scenario by phase [s], its real-time factor, peak memory."""
+def time_paper_run(repeats: int = 7) -> dict[str, float]:
+    """``nsppc run`` on the paper's planar scenario: wall time by phase [s], peak memory, and the real-time factor.
+
+    One full run (simulation, metrics, plots, replay) gives the phases and the peak memory; its simulation also
+    loads the compiled kernels that the run is the first to use. The simulation alone then runs ``repeats`` more
+    times (a new scenario each time), and the real-time factor is that of their median: on this shared machine
+    single runs move by ±20 %.
+    """
     from .config import load_config
-    from .experiment import run_experiment
+    from .experiment import build_scenario, run_experiment
 
     start = time.perf_counter()
     config = load_config(ROOT / "configs/paper_planar_step.yaml")
@@ -181,11 +188,21 @@ def time_paper_run() -> dict[str, float]:
         result = run_experiment(config, Path(folder))
     total = time.perf_counter() - start
     simulated = float(result.log.t[-1] + result.scenario.simulator.dt) if len(result.log) else 0.0
+    simulations = []
+    for _ in range(repeats):
+        scenario = build_scenario(config)
+        start = time.perf_counter()
+        scenario.simulator.run(scenario.controller, scenario.q0, scenario.v0, scenario.duration)
+        simulations.append(time.perf_counter() - start)
+    median = float(np.median(simulations))
     return {
         **{f"{phase}_s": value for phase, value in result.timings.items()},
         "total_s": total,
         "simulated_s": simulated,
-        "real_time_factor": simulated / result.timings["simulation"],
+        "simulation_repeats": float(repeats),
+        "simulation_median_s": median,
+        "simulation_min_s": float(min(simulations)),
+        "real_time_factor": simulated / median,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
     }
 
@@ -238,10 +255,13 @@ def run_speed_benchmark(out: Path, repetitions: int = 2000) -> int:
         f"{costs['first_step_cached_s']:.2f} s loading them from the disk cache.\n"
     )
     table += (
-        f"\nPaper scenario (`nsppc run configs/paper_planar_step.yaml`): simulation {paper['simulation_s']:.2f} s, "
-        f"metrics {paper['metrics_s']:.2f} s, plots {paper.get('plots_s', 0.0):.2f} s, replay "
-        f"{paper.get('replay_s', 0.0):.2f} s; {paper['real_time_factor']:.1f}x real time; peak memory "
-        f"{paper['peak_rss_mb']:.0f} MB.\n"
+        f"\nPaper scenario (`nsppc run configs/paper_planar_step.yaml`), one run: simulation "
+        f"{paper['simulation_s']:.2f} s (with loading the kernels it is the first to use), metrics "
+        f"{paper['metrics_s']:.2f} s, plots "
+        f"{paper.get('plots_s', 0.0):.2f} s, replay {paper.get('replay_s', 0.0):.2f} s; peak memory "
+        f"{paper['peak_rss_mb']:.0f} MB. The simulation alone, {int(paper['simulation_repeats'])} more runs: median "
+        f"{paper['simulation_median_s']:.2f} s (min {paper['simulation_min_s']:.2f} s) for "
+        f"{paper['simulated_s']:.0f} s simulated, {paper['real_time_factor']:.1f}x real time.\n"
     )
     atomic_write_bytes(out / "step_timing.md", table.encode())
     print(table)
