@@ -2,13 +2,21 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from nsppc import ControllerError, Trajectory
-from nsppc.linalg import cholesky, householder_qr, smallest_singular_value, spd_inverse, symmetric_eig
+from nsppc.linalg import (
+    cholesky,
+    householder_qr,
+    smallest_singular_value,
+    spd_inverse,
+    symmetric_eig,
+    untracked,
+)
 from nsppc.nullspace import basis_kernel
 
 
@@ -29,6 +37,29 @@ def test_small_dense_kernels_match_numpy(seed: int, n: int) -> None:
     np.testing.assert_allclose(np.sort(values), np.linalg.eigvalsh(S), rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(vectors @ np.diag(values) @ vectors.T, S, atol=1e-10 * np.abs(S).max())
     assert smallest_singular_value(A, np.empty((n, n))) == pytest.approx(np.linalg.svd(A)[1][-1], rel=1e-9, abs=1e-13)
+
+
+@numba.njit
+def _through_untracked(A: np.ndarray, tracked: bool) -> float:
+    view = A if tracked else untracked(A)
+    rows = view[1:]  # a view of a view
+    rows[0, 0] = 7.0  # writes reach A
+    return float(rows.sum()) + rows.shape[0] + rows.strides[-1]
+
+
+@pytest.mark.parametrize("layout", ["C", "F", "strided"])
+def test_an_untracked_view_sees_and_writes_the_same_memory(layout: str) -> None:
+    # The control step reads its arrays through views without reference counting: the same data, shape and
+    # strides, and writes that land in the caller's array, for any layout.
+    base = np.arange(24.0).reshape(4, 6)
+
+    def make() -> np.ndarray:
+        return {"C": base.copy(), "F": np.asfortranarray(base), "strided": base.copy()[:, ::2]}[layout]
+
+    A, B = make(), make()
+    assert _through_untracked(A, False) == _through_untracked(B, True)
+    np.testing.assert_array_equal(A, B)
+    assert A[1, 0] == 7.0
 
 
 def test_cholesky_refuses_an_indefinite_matrix() -> None:

@@ -39,6 +39,7 @@ from .linalg import (
     kernel,
     spd_inverse,
     symmetric_eig,
+    untracked,
     warm_smallest_singular_value,
 )
 from .nullspace import damping_kernel, null_basis
@@ -241,6 +242,14 @@ def control_step(
         :data:`DONE`; :data:`OUTSIDE` when the error left the funnel and ``CLAMP`` is off (nothing updated);
         :data:`NOT_FINITE` when the step's ``V`` is not finite.
     """
+    # No reference counting on the arrays' views and on the arrays handed to the kernels called below (about 100
+    # views of the memory alone): the planar arm's step went from 3.46 to 1.44 µs in-kernel (linalg.untracked).
+    memory, observer = untracked(memory), untracked(observer)
+    M, C, g, joint_J, joint_Jdot = untracked(M), untracked(C), untracked(g), untracked(joint_J), untracked(joint_Jdot)
+    parent_rotation, parent_translation = untracked(parent_rotation), untracked(parent_translation)
+    v, q_or_error = untracked(v), untracked(q_or_error)
+    x_d, xdot_d, xddot_d = untracked(x_d), untracked(xdot_d), untracked(xddot_d)
+    R_d, w_d, wdot_d = untracked(R_d), untracked(w_d), untracked(wdot_d)
     n = v.shape[0]
     m = int(memory[TASK_DIM])  # the scalars block comes first
     r = n - m

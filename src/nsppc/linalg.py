@@ -11,10 +11,13 @@ vector. All are compiled on first use and cached on disk (``cache=True``).
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Callable
+from typing import Any, cast
 
 import numba
 import numpy as np
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from . import kernel_cache
 
@@ -30,6 +33,27 @@ kernel = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "ns
 #: more compiling into an empty cache (measured; inlining every kernel saved 0.2 µs more for two more minutes).
 inline_kernel = numba.njit(cache=True, nogil=True, inline="always", fastmath={"reassoc", "contract", "nsz", "arcp"})
 kernel_cache.refresh()  # before any kernel of the package is loaded from the cache
+
+
+def _untracked(typingctx: Any, array: Any) -> Any:
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        view = context.make_array(signature.args[0])(context, builder, value=args[0])
+        view.meminfo = cgutils.get_null_value(view.meminfo.type)  # type: ignore[no-untyped-call]
+        view.parent = cgutils.get_null_value(view.parent.type)  # type: ignore[no-untyped-call]
+        return view._getvalue()
+
+    return array(array), codegen
+
+
+#: ``untracked(array)``: ``array`` as a view that Numba does not reference-count (compiled code only).
+#:
+#: Every view a kernel makes of an array (a slice, a row, a reshape) and every array it hands to a function it calls
+#: takes a reference on the array's memory and gives it back later: an atomic increment and decrement each, which
+#: was more than half of the control step's in-kernel time (about 100 views of its memory; 3.46 → 1.44 µs on the
+#: planar arm, measured). Views of an untracked array carry no memory owner, so Numba skips both. The caller keeps
+#: the array alive for the whole call, so a kernel may use this on its arguments as long as no view of them
+#: outlives the call (none is returned or stored).
+untracked = cast(Callable[[FloatArray], FloatArray], intrinsic(_untracked))
 
 #: Off-diagonal size, relative to the diagonal, below which a Jacobi rotation is skipped.
 _JACOBI_TOLERANCE = 1e-15
