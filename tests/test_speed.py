@@ -40,3 +40,10 @@ def test_paper_run_timing_reports_every_phase_and_the_median_simulation() -> Non
     assert record["simulated_s"] == pytest.approx(30.0) and record["simulation_repeats"] == 2
     assert 0 < record["simulation_min_s"] <= record["simulation_median_s"]
     assert record["real_time_factor"] == record["simulated_s"] / record["simulation_median_s"]
+
+
+def test_paper_run_timing_needs_a_repeat() -> None:
+    from nsppc.speed import time_paper_run
+
+    with pytest.raises(ValueError, match="repeats must be >= 1, got 0"):
+        time_paper_run(repeats=0)

@@ -182,6 +182,8 @@ def time_paper_run(repeats: int = 7) -> dict[str, float]:
     from .config import load_config
     from .experiment import build_scenario, run_experiment
 
+    if repeats < 1:
+        raise ValueError(f"time_paper_run: repeats must be >= 1, got {repeats}")
     start = time.perf_counter()
     config = load_config(ROOT / "configs/paper_planar_step.yaml")
     with tempfile.TemporaryDirectory() as folder:
