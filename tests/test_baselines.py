@@ -11,7 +11,7 @@ import pytest
 import nsppc
 from conftest import PANDA_READY
 from nsppc import ControllerError, Robot, Setpoints, Trajectory
-from nsppc.baselines import (
+from nsppc.control.baselines import (
     ImpedanceController,
     ImpedanceParams,
     PIDJointController,
@@ -19,11 +19,11 @@ from nsppc.baselines import (
     PIDTaskController,
     PIDTaskParams,
 )
-from nsppc.disturbances import JointTorque
-from nsppc.protocol import Controller
-from nsppc.simulator import Simulator
-from nsppc.so3 import log3
-from nsppc.task import task_error
+from nsppc.control.protocol import Controller
+from nsppc.control.so3 import log3
+from nsppc.control.task import task_error
+from nsppc.sim.disturbances import JointTorque
+from nsppc.sim.simulator import Simulator
 
 BASELINES: dict[str, tuple[type, type]] = {
     "pid_task": (PIDTaskController, PIDTaskParams),

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from nsppc.bench import CONTROLLERS, SCENARIOS, run_benchmark
+from nsppc.bench.compare import CONTROLLERS, SCENARIOS, run_benchmark
 
 
 def test_ppc_keeps_the_funnel_and_beats_every_baseline(tmp_path: Path) -> None:

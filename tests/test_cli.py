@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from conftest import ROOT
-from nsppc.simlog import SimLog
+from nsppc.sim.simlog import SimLog
 
 
 def short_config(tmp_path: Path, **changes: object) -> Path:

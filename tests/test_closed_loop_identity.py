@@ -15,8 +15,8 @@ import pytest
 
 from conftest import PANDA_READY
 from nsppc import PPCController, PPCParams, Robot, Setpoints
-from nsppc.nullspace import NullSpaceBasis
-from nsppc.task import task_error
+from nsppc.control.nullspace import NullSpaceBasis
+from nsppc.control.task import task_error
 
 
 def closed_loop_residuals(robot: Robot, q0: np.ndarray, reference: Setpoints, seed: int) -> dict[str, float]:

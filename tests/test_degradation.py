@@ -9,10 +9,10 @@ import pytest
 
 from conftest import PANDA_READY
 from nsppc import ControllerError, FunnelSpec, PPCController, PPCParams, Robot, Setpoints
-from nsppc.disturbances import JointTorque, PointForce, Window, Windows
 from nsppc.errors import NsppcWarning, SimulationDiverged
-from nsppc.simlog import SimLog
-from nsppc.simulator import Simulator
+from nsppc.sim.disturbances import JointTorque, PointForce, Window, Windows
+from nsppc.sim.simlog import SimLog
+from nsppc.sim.simulator import Simulator
 
 
 def panda_pose_controller(params: PPCParams) -> tuple[Robot, PPCController, Setpoints]:

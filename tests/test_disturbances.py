@@ -11,9 +11,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from nsppc.disturbances import JointTorque, PointForce, Window, Windows, bind_disturbances
 from nsppc.errors import SimulationError
-from nsppc.robot import Robot
+from nsppc.model.robot import Robot
+from nsppc.sim.disturbances import JointTorque, PointForce, Window, Windows, bind_disturbances
 
 PLANAR_URDF = Path(__file__).resolve().parents[1] / "urdf" / "planar3" / "planar3.urdf"
 

@@ -8,8 +8,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from nsppc.frame import frame_kernel
-from nsppc.robot import Robot
+from nsppc.control.frame import frame_kernel
+from nsppc.model.robot import Robot
 
 ROOT = Path(__file__).resolve().parents[1]
 _LINK = (
@@ -108,9 +108,9 @@ def test_frame_jacobian_time_variation_is_the_derivative_along_the_motion(tmp_pa
 @pytest.mark.parametrize("task", ["xy", "xyz", "pose"])
 def test_the_control_step_matches_with_the_getters_frame_terms(task: str) -> None:
     # The PPC step on the Panda reads the frame through the views: the funnel's error equals error_of's.
-    from nsppc.ppc import PPCController, PPCParams
-    from nsppc.reference import Setpoints
-    from nsppc.task import error_of
+    from nsppc.control.ppc import PPCController, PPCParams
+    from nsppc.control.reference import Setpoints
+    from nsppc.control.task import error_of
 
     robot = Robot.from_example("panda", task=task)
     q = np.array([0.1, -0.6, 0.2, -2.0, 0.1, 1.5, 0.7])

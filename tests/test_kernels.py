@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from nsppc import ControllerError, Trajectory
-from nsppc.linalg import (
+from nsppc.control.linalg import (
     cholesky,
     householder_qr,
     smallest_singular_value,
@@ -17,7 +17,7 @@ from nsppc.linalg import (
     symmetric_eig,
     untracked,
 )
-from nsppc.nullspace import basis_kernel
+from nsppc.control.nullspace import basis_kernel
 
 
 @settings(max_examples=60, deadline=None)
@@ -146,7 +146,7 @@ def test_polar_alignment_by_series_and_by_eigenvectors_agree_with_procrustes(ste
 
 
 def test_the_control_step_refuses_a_memory_of_the_wrong_size() -> None:
-    from nsppc import control_law as law
+    from nsppc.control import law as law
 
     n, m = 3, 2
     layout = law.memory_layout(n, m)
@@ -162,7 +162,7 @@ def test_the_control_step_refuses_a_memory_of_the_wrong_size() -> None:
 
 
 def test_a_warm_started_smallest_singular_value_equals_the_cold_one() -> None:
-    from nsppc.linalg import warm_smallest_singular_value
+    from nsppc.control.linalg import warm_smallest_singular_value
 
     m = 6
     rng = np.random.default_rng(3)

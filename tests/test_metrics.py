@@ -12,6 +12,8 @@ import pytest
 
 from conftest import PANDA_READY
 from nsppc import FunnelSpec, PPCController, PPCParams, Robot, Setpoints
+from nsppc.control.reference import SetpointPlan
+from nsppc.control.so3 import exp3, log3
 from nsppc.metrics import (
     compute_metrics,
     funnel_bounds,
@@ -20,10 +22,8 @@ from nsppc.metrics import (
     task_errors,
     task_funnel,
 )
-from nsppc.reference import SetpointPlan
-from nsppc.simlog import SimLog
-from nsppc.simulator import Simulator
-from nsppc.so3 import exp3, log3
+from nsppc.sim.simlog import SimLog
+from nsppc.sim.simulator import Simulator
 
 DT = 0.01
 STEPS = 40

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from nsppc.nullspace import NullSpaceBasis, align_basis
+from nsppc.control.nullspace import NullSpaceBasis, align_basis
 
 
 def random_problem(seed: int, m: int, n: int) -> tuple[np.ndarray, ...]:

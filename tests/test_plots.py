@@ -9,9 +9,9 @@ import pytest
 
 from conftest import PANDA_READY
 from nsppc import FunnelSpec, Robot, Setpoints
-from nsppc.plots import PLOT_FILES, plot_comparison, plot_run
-from nsppc.reference import SetpointPlan
-from nsppc.simlog import SimLog
+from nsppc.control.reference import SetpointPlan
+from nsppc.sim.simlog import SimLog
+from nsppc.viz.plots import PLOT_FILES, plot_comparison, plot_run
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 DT = 0.01

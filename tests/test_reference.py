@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from nsppc import Setpoints
-from nsppc.reference import SetpointPlan
+from nsppc.control.reference import SetpointPlan
 
 
 def fresh_sample(plan: SetpointPlan, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

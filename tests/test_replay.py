@@ -20,13 +20,13 @@ import pytest
 import umsgpack
 from PIL import Image
 
-from nsppc import replay
-from nsppc.disturbances import PointForce, Window
-from nsppc.protocol import Command
-from nsppc.replay import ReplayError, export_html, screenshot
-from nsppc.robot import Robot
-from nsppc.simlog import SimLog
-from nsppc.simulator import Simulator
+from nsppc.control.protocol import Command
+from nsppc.model.robot import Robot
+from nsppc.sim.disturbances import PointForce, Window
+from nsppc.sim.simlog import SimLog
+from nsppc.sim.simulator import Simulator
+from nsppc.viz import replay
+from nsppc.viz.replay import ReplayError, export_html, screenshot
 
 ROOT = Path(__file__).resolve().parents[1]
 PANDA_READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])

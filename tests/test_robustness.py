@@ -14,13 +14,7 @@ import yaml
 
 from conftest import PLANAR_CONFIG, PLANAR_URDF, ROOT
 from nsppc import ConfigError
-from nsppc.cli import build_parser, main
-from nsppc.config import load_config, parse_config
-from nsppc.errors import RobotModelError, SimulationError
-from nsppc.experiment import build_scenario
-from nsppc.protocol import Command
-from nsppc.robot import Robot
-from nsppc.robustness import (
+from nsppc.bench.robustness import (
     FAMILIES,
     SCENARIOS,
     RobustnessScenario,
@@ -29,8 +23,14 @@ from nsppc.robustness import (
     run_robustness,
     variant_config,
 )
-from nsppc.simlog import SimLog
-from nsppc.simulator import Simulator
+from nsppc.cli import build_parser, main
+from nsppc.config import load_config, parse_config
+from nsppc.control.protocol import Command
+from nsppc.errors import RobotModelError, SimulationError
+from nsppc.experiment import build_scenario
+from nsppc.model.robot import Robot
+from nsppc.sim.simlog import SimLog
+from nsppc.sim.simulator import Simulator
 
 
 class Recorder:

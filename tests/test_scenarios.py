@@ -11,9 +11,9 @@ import pytest
 from conftest import ROOT
 from nsppc import ControllerError, FunnelError, FunnelSpec, PPCController, PPCParams, Robot, Setpoints
 from nsppc.config import load_config
-from nsppc.disturbances import JointTorque, Window
 from nsppc.experiment import RunResult, build_scenario, run_scenario
-from nsppc.simulator import Simulator
+from nsppc.sim.disturbances import JointTorque, Window
+from nsppc.sim.simulator import Simulator
 
 CONFIGS = ROOT / "configs"
 _cache: dict[str, RunResult] = {}

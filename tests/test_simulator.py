@@ -13,12 +13,12 @@ import pinocchio as pin
 import pytest
 
 from nsppc.atomic import atomic_open, atomic_write_bytes
-from nsppc.disturbances import Disturbance, JointTorque, PointForce, Window
+from nsppc.control.protocol import Command, Controller, Diagnostics
 from nsppc.errors import SimulationDiverged, SimulationError
-from nsppc.protocol import Command, Controller, Diagnostics
-from nsppc.robot import Robot
-from nsppc.simlog import SimLog
-from nsppc.simulator import Simulator
+from nsppc.model.robot import Robot
+from nsppc.sim.disturbances import Disturbance, JointTorque, PointForce, Window
+from nsppc.sim.simlog import SimLog
+from nsppc.sim.simulator import Simulator
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANAR_URDF = ROOT / "urdf" / "planar3" / "planar3.urdf"

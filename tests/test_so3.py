@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from nsppc.so3 import exp3, hat, inv_left_jacobian, inv_left_jacobian_dot, log3
+from nsppc.control.so3 import exp3, hat, inv_left_jacobian, inv_left_jacobian_dot, log3
 
 vectors = st.lists(st.floats(-2.0, 2.0), min_size=3, max_size=3).map(np.array)
 

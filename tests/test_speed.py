@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from nsppc import Robot
-from nsppc.speed import StepTiming, chain_urdf, markdown_table, time_robot
+from nsppc.bench.speed import StepTiming, chain_urdf, markdown_table, time_robot
 
 
 def test_generated_chain_is_a_valid_redundant_arm(tmp_path: Path) -> None:
@@ -32,7 +32,7 @@ def test_time_robot_fills_every_field(tmp_path: Path) -> None:
 
 
 def test_paper_run_timing_reports_every_phase_and_the_median_simulation() -> None:
-    from nsppc.speed import time_paper_run
+    from nsppc.bench.speed import time_paper_run
 
     record = time_paper_run(repeats=2)
     for phase in ("simulation", "metrics", "plots", "replay"):
@@ -43,7 +43,7 @@ def test_paper_run_timing_reports_every_phase_and_the_median_simulation() -> Non
 
 
 def test_paper_run_timing_needs_a_repeat() -> None:
-    from nsppc.speed import time_paper_run
+    from nsppc.bench.speed import time_paper_run
 
     with pytest.raises(ValueError, match="repeats must be >= 1, got 0"):
         time_paper_run(repeats=0)

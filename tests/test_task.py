@@ -7,8 +7,8 @@ import pytest
 
 from conftest import PANDA_READY
 from nsppc import RefSample, Robot
-from nsppc.so3 import exp3
-from nsppc.task import task_error
+from nsppc.control.so3 import exp3
+from nsppc.control.task import task_error
 
 
 def moving_reference(t: float, with_rotation: bool) -> RefSample:

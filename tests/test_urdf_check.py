@@ -1,4 +1,4 @@
-"""Tests of nsppc.urdf_check.validate_urdf."""
+"""Tests of nsppc.model.urdf_check.validate_urdf."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from nsppc.errors import URDFError
-from nsppc.urdf_check import validate_urdf
+from nsppc.model.urdf_check import validate_urdf
 
 REPO = Path(__file__).resolve().parents[1]
 PLANAR3 = REPO / "urdf" / "planar3" / "planar3.urdf"

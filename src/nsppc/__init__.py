@@ -6,7 +6,19 @@ null space of the task. Robots load from any URDF (or an example-robot-data name
 
 from typing import TYPE_CHECKING, Any
 
-from .errors import (
+from nsppc.control.funnel import Funnel, FunnelSpec
+from nsppc.control.nullspace import Decomposition, NullSpaceBasis, SingularityDamping
+from nsppc.control.ppc import PPCController, PPCParams
+from nsppc.control.protocol import (
+    Command,
+    Controller,
+    ControllerType,
+    controller_type,
+    controller_types,
+    register_controller,
+)
+from nsppc.control.reference import RefSample, Setpoints, Trajectory
+from nsppc.errors import (
     ConfigError,
     ControllerError,
     FunnelError,
@@ -16,21 +28,16 @@ from .errors import (
     SimulationError,
     URDFError,
 )
-from .funnel import Funnel, FunnelSpec
-from .nullspace import Decomposition, NullSpaceBasis, SingularityDamping
-from .ppc import PPCController, PPCParams
-from .protocol import Command, Controller, ControllerType, controller_type, controller_types, register_controller
-from .reference import RefSample, Setpoints, Trajectory
-from .robot import Robot, Terms
+from nsppc.model.robot import Robot, Terms
 
 if TYPE_CHECKING:
-    from .replay import ReplayError, export_html
+    from nsppc.viz.replay import ReplayError, export_html
 
 
 def __getattr__(name: str) -> Any:
     """Import the replay (meshcat, about 0.25 s) only when it is used."""
     if name in ("export_html", "ReplayError"):
-        from . import replay
+        from nsppc.viz import replay
 
         return getattr(replay, name)
     raise AttributeError(f"module 'nsppc' has no attribute {name!r}")

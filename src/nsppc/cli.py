@@ -13,7 +13,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from .errors import NsppcError
+from nsppc.errors import NsppcError
 
 
 class ProgressBar:
@@ -41,8 +41,8 @@ class ProgressBar:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from .config import load_config
-    from .experiment import run_experiment
+    from nsppc.config import load_config
+    from nsppc.experiment import run_experiment
 
     config = load_config(args.config)
     out = Path(args.out) if args.out else Path("out") / config.name
@@ -74,18 +74,18 @@ def _bench(args: argparse.Namespace) -> int:
     if args.speed:
         if args.robustness or args.step or args.jobs != 1 or args.quick or args.resume:
             raise NsppcError("--speed takes only --out")
-        from .speed import run_speed_benchmark
+        from nsppc.bench.compare.speed import run_speed_benchmark
 
         return run_speed_benchmark(Path(args.out) if args.out else Path("out/speed"))
     if args.robustness:
-        from .robustness import EXTRA_SCENARIOS, SCENARIOS, run_robustness
+        from nsppc.bench.compare.robustness import EXTRA_SCENARIOS, SCENARIOS, run_robustness
 
         scenarios = (*SCENARIOS, *EXTRA_SCENARIOS) if args.step else SCENARIOS
         out = Path(args.out) if args.out else Path("out/robustness")
         return run_robustness(out, quick=args.quick, resume=args.resume, scenarios=scenarios, jobs=args.jobs)
     if args.step or args.jobs != 1:
         raise NsppcError("--step and --jobs belong to --robustness")
-    from .bench import run_benchmark
+    from nsppc.bench.compare.compare import run_benchmark
 
     return run_benchmark(Path(args.out) if args.out else Path("out/bench"), quick=args.quick, resume=args.resume)
 

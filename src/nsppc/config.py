@@ -22,12 +22,12 @@ from typing import Any, Literal, get_args, get_origin, get_type_hints
 import numpy as np
 import yaml
 
-from .errors import ConfigError, NsppcError, did_you_mean, list_choices
-from .funnel import FunnelSpec
-from .protocol import controller_type, controller_types
-from .reference import PROFILES
-from .robot import TASKS
-from .simulator import INTEGRATORS
+from nsppc.control.funnel import FunnelSpec
+from nsppc.control.protocol import controller_type, controller_types
+from nsppc.control.reference import PROFILES
+from nsppc.errors import ConfigError, NsppcError, did_you_mean, list_choices
+from nsppc.model.robot import TASKS
+from nsppc.sim.simulator import INTEGRATORS
 
 # ---------------------------------------------------------------------------------------------------- the objects
 

@@ -18,17 +18,17 @@ from typing import Any
 
 import numpy as np
 
-from .atomic import atomic_write_bytes
-from .config import ExperimentConfig
-from .disturbances import Disturbance, JointTorque, PointForce, Window, Windows
-from .errors import ConfigError, FunnelError, NsppcError, RobotModelError
-from .funnel import FunnelSpec
-from .metrics import RunMetrics, compute_metrics
-from .protocol import Controller, controller_type
-from .reference import Plan, Setpoints
-from .robot import Robot, as_task
-from .simlog import SimLog
-from .simulator import Simulator
+from nsppc.atomic import atomic_write_bytes
+from nsppc.config import ExperimentConfig
+from nsppc.control.funnel import FunnelSpec
+from nsppc.control.protocol import Controller, controller_type
+from nsppc.control.reference import Plan, Setpoints
+from nsppc.errors import ConfigError, FunnelError, NsppcError, RobotModelError
+from nsppc.metrics import RunMetrics, compute_metrics
+from nsppc.model.robot import Robot, as_task
+from nsppc.sim.disturbances import Disturbance, JointTorque, PointForce, Window, Windows
+from nsppc.sim.simlog import SimLog
+from nsppc.sim.simulator import Simulator
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
@@ -138,7 +138,7 @@ def _check_rho0(config: ExperimentConfig, robot: Robot, plan: Plan, q0: FloatArr
     """
     if config.funnel.rho0 is None:
         return
-    from .task import task_error
+    from nsppc.control.task import task_error
 
     funnel = config.funnel.for_task(robot.task_dim, config.orientation_rho_inf)
     for i, restart in enumerate(plan.restarts):
@@ -252,7 +252,7 @@ def build_scenario(config: ExperimentConfig) -> Scenario:
 
 def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = None) -> RunResult:
     """Simulate a scenario and measure it; a diverged run returns its partial log and ``diverged`` metrics."""
-    from .errors import SimulationDiverged
+    from nsppc.errors import SimulationDiverged
 
     start = time.perf_counter()
     try:
@@ -313,13 +313,13 @@ def run_experiment(
     files.append(log_path)
     timings = dict(result.timings)
     if plots if plots is not None else config.output.plots:
-        from .plots import plot_run
+        from nsppc.viz.plots import plot_run
 
         start = time.perf_counter()
         files += plot_run(scenario.robot, scenario.plan, result.log, scenario.funnel, out_dir, title=config.name)
         timings["plots"] = time.perf_counter() - start
     if html if html is not None else config.output.html:
-        from .replay import export_html
+        from nsppc.viz.replay import export_html
 
         start = time.perf_counter()
         files.append(

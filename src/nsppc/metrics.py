@@ -1,7 +1,8 @@
 """The metrics of one run, computed the same way for every controller (PPC and the baselines).
 
 Nothing here trusts a controller's diagnostics for the error: the task error is recomputed from the logged state
-with :meth:`Robot.terms` and :func:`nsppc.task.task_error`, and the PPC funnel of the scenario is rebuilt from that
+with :meth:`Robot.terms` and :func:`nsppc.control.task.task_error`, and the PPC funnel of the scenario is rebuilt
+from that
 error, so a baseline is judged against exactly the funnel the PPC controller would have had on its trajectory.
 
 Notation: ``K`` logged control steps at times ``t_k``; ``e_k`` the task error at step ``k`` (``m`` rows: the
@@ -62,12 +63,12 @@ from typing import Any
 
 import numpy as np
 
-from .funnel import FunnelSpec
-from .ppc import PPCParams
-from .reference import Plan
-from .robot import Robot
-from .simlog import SimLog
-from .task import task_error
+from nsppc.control.funnel import FunnelSpec
+from nsppc.control.ppc import PPCParams
+from nsppc.control.reference import Plan
+from nsppc.control.task import task_error
+from nsppc.model.robot import Robot
+from nsppc.sim.simlog import SimLog
 
 __all__ = [
     "TIME_TOLERANCE",
@@ -280,7 +281,8 @@ def task_errors(robot: Robot, plan: Plan, log: SimLog) -> FloatArray:
         log: The run.
 
     Returns:
-        ``e`` of :func:`nsppc.task.task_error`, shape ``(K, m)`` [m, rad]; NaN rows where the state is not finite.
+        ``e`` of :func:`nsppc.control.task.task_error`, shape ``(K, m)`` [m, rad]; NaN rows where the state is not
+        finite.
     """
     return _evaluate(robot, plan, log, np.arange(len(log), dtype=np.intp))[0]
 

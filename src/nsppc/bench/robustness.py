@@ -1,6 +1,6 @@
 """The robustness benchmark behind ``nsppc bench --robustness``: every controller under faults of the plant.
 
-Each scenario (a shipped config) is run by every controller of the benchmark (``nsppc.bench``: PPC at its
+Each scenario (a shipped config) is run by every controller of the benchmark (``nsppc.bench.compare``: PPC at its
 defaults, ``ppc_config`` with the config's gains where they differ, and every baseline) under one fault at a
 time, each applied to the parsed :class:`~nsppc.config.ExperimentConfig` with :func:`dataclasses.replace`:
 
@@ -35,11 +35,11 @@ from typing import Any
 
 import numpy as np
 
-from .atomic import atomic_write_bytes
-from .bench import CONFIGS, labels, scenario_config
-from .config import DisturbanceConfig, ExperimentConfig, load_config
-from .experiment import build_robot, run_experiment
-from .simlog import DIAG_PREFIX
+from nsppc.atomic import atomic_write_bytes
+from nsppc.bench.compare.compare import CONFIGS, labels, scenario_config
+from nsppc.config import DisturbanceConfig, ExperimentConfig, load_config
+from nsppc.experiment import build_robot, run_experiment
+from nsppc.sim.simlog import DIAG_PREFIX
 
 __all__ = [
     "DEFAULT_SEED",
@@ -419,10 +419,11 @@ def _mass_factors(scenario: RobustnessScenario, seed: int) -> list[float] | None
 
 
 def source_digest() -> str:
-    """SHA-256 of the package's source files (``nsppc/*.py``, sorted by name): which code produced a summary."""
+    """SHA-256 of the package's source files (``nsppc/**/*.py``, sorted by path): which code produced a summary."""
     digest = hashlib.sha256()
-    for file in sorted(Path(__file__).resolve().parent.glob("*.py")):
-        digest.update(file.name.encode() + b"\0" + file.read_bytes() + b"\0")
+    package = Path(__file__).resolve().parents[1]
+    for file in sorted(package.rglob("*.py")):
+        digest.update(file.relative_to(package).as_posix().encode() + b"\0" + file.read_bytes() + b"\0")
     return digest.hexdigest()
 
 
@@ -446,7 +447,7 @@ def run_robustness(
         setpoints: Visit only this many set points (overrides ``quick``).
         scenarios: The scenarios.
         families: Run only these fault families (keys of :data:`FAMILIES`); the nominal run always runs.
-        controllers: Run only these of the benchmark's labels (default: all of ``nsppc.bench.labels``).
+        controllers: Run only these of the benchmark's labels (default: all of ``nsppc.bench.compare.labels``).
         seed: Seed of the noise and of the random mass factors (>= 0).
         jobs: Number of runs simulated at the same time, in separate processes (>= 1).
 

@@ -22,11 +22,11 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ControllerError
-from .linalg import inline_kernel
-from .reference import RefSample
-from .robot import Terms
-from .so3 import inv_left_jacobian_dot_into, inv_left_jacobian_into, log3_into
+from nsppc.control.linalg import inline_kernel
+from nsppc.control.reference import RefSample
+from nsppc.control.so3 import inv_left_jacobian_dot_into, inv_left_jacobian_into, log3_into
+from nsppc.errors import ControllerError
+from nsppc.model.robot import Terms
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 _NO_ROTATION = np.eye(3)

@@ -15,13 +15,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .atomic import atomic_write_bytes
-from .config import ControllerConfig, ExperimentConfig, ReferenceConfig, load_config
-from .experiment import build_scenario, run_experiment
-from .protocol import controller_type
-from .simlog import SimLog
+from nsppc.atomic import atomic_write_bytes
+from nsppc.config import ControllerConfig, ExperimentConfig, ReferenceConfig, load_config
+from nsppc.control.protocol import controller_type
+from nsppc.experiment import build_scenario, run_experiment
+from nsppc.sim.simlog import SimLog
 
-CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+CONFIGS = Path(__file__).resolve().parents[3] / "configs"
 
 #: The scenarios: (name, config file). Every controller of CONTROLLERS runs each of them.
 SCENARIOS: tuple[tuple[str, str], ...] = (
@@ -40,7 +40,7 @@ PPC_CONFIG = "ppc_config"
 
 def labels(config: ExperimentConfig) -> tuple[str, ...]:
     """The runs of a scenario: every controller at its defaults, plus PPC with the config's gains if they differ."""
-    from .ppc import PPCParams
+    from nsppc.control.ppc import PPCParams
 
     params = config.controller.params
     if config.controller.type == "ppc" and dataclasses.replace(params, funnel=PPCParams().funnel) != PPCParams():
@@ -166,7 +166,7 @@ def run_benchmark(
     """
     if setpoints is None and quick:
         setpoints = 2
-    from .plots import plot_comparison
+    from nsppc.viz.plots import plot_comparison
 
     out.mkdir(parents=True, exist_ok=True)
     runs: list[BenchRun] = []

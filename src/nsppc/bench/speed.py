@@ -35,14 +35,14 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .atomic import atomic_write_bytes
-from .errors import NsppcWarning
-from .ppc import PPCController, PPCParams
-from .reference import Setpoints
-from .robot import Robot
-from .simulator import Simulator
+from nsppc.atomic import atomic_write_bytes
+from nsppc.control.ppc import PPCController, PPCParams
+from nsppc.control.reference import Setpoints
+from nsppc.errors import NsppcWarning
+from nsppc.model.robot import Robot
+from nsppc.sim.simulator import Simulator
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 #: Calls per block when floor calls and loop steps alternate.
 _BLOCK = 50
 PANDA_READY = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
@@ -179,8 +179,8 @@ def time_paper_run(repeats: int = 7) -> dict[str, float]:
     times (a new scenario each time), and the real-time factor is that of their median: on this shared machine
     single runs move by ±20 %.
     """
-    from .config import load_config
-    from .experiment import build_scenario, run_experiment
+    from nsppc.config import load_config
+    from nsppc.experiment import build_scenario, run_experiment
 
     if repeats < 1:
         raise ValueError(f"time_paper_run: repeats must be >= 1, got {repeats}")

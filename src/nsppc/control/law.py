@@ -1,9 +1,9 @@
-"""The PPC control step as one compiled kernel on the arrays it is handed (see :mod:`nsppc.ppc`).
+"""The PPC control step as one compiled kernel on the arrays it is handed (see :mod:`nsppc.control.ppc`).
 
 :func:`control_step` runs everything after the Pinocchio passes: the end-effector frame's terms
-(:mod:`nsppc.frame`), the task error, the funnel, the null-space basis, the decomposition, the observer, the torque
+(:mod:`nsppc.control.frame`), the task error, the funnel, the null-space basis, the decomposition, the observer, the torque
 and the diagnostics. It is the only implementation of the control law (``docs/derivation.md`` §12 derives the form
-used here); :class:`nsppc.ppc.PPCController` owns the state and calls it.
+used here); :class:`nsppc.control.ppc.PPCController` owns the state and calls it.
 
 The null space is handled in joint space, without r × r matrices. With ``Q₁`` an orthonormal basis of the row space
 of ``J_e`` (from the QR factorization ``J_eᵀ = Q₁ R`` that also gives ``Z``), the null-space projected inverse
@@ -30,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from .frame import frame_kernel
-from .funnel import bounds_kernel, rho_kernel, transform_kernel
-from .linalg import (
+from nsppc.control.frame import frame_kernel
+from nsppc.control.funnel import bounds_kernel, rho_kernel, transform_kernel
+from nsppc.control.linalg import (
     cholesky,
     cholesky_solve,
     inline_kernel,
@@ -42,9 +42,9 @@ from .linalg import (
     untracked,
     warm_smallest_singular_value,
 )
-from .nullspace import damping_kernel, null_basis
-from .observers import estimate_kernel, undo_kernel, update_kernel
-from .task import ERROR_SCRATCH_ROWS, error_kernel
+from nsppc.control.nullspace import damping_kernel, null_basis
+from nsppc.control.observers import estimate_kernel, undo_kernel, update_kernel
+from nsppc.control.task import ERROR_SCRATCH_ROWS, error_kernel
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
@@ -82,7 +82,7 @@ GAMMA_ROW = 0
 
 
 def diagnostics_layout(n: int, m: int) -> dict[str, tuple[int, int]]:
-    """Where each diagnostic of :class:`nsppc.ppc.PPCController` lies in the flat vector: name → (start, size).
+    """Where each diagnostic of :class:`nsppc.control.ppc.PPCController` lies in the flat vector: name → (start, size).
 
     A size of 0 marks a scalar (one entry, read as a float).
     """
@@ -206,7 +206,7 @@ def control_step(
         C: The Coriolis matrix (``Ṁ = C + Cᵀ``).
         g: Gravity torque ``(n,)`` [N m] (the step adds ``C q̇``: cheaper than Pinocchio's ``nle`` on long arms).
         joint_J: The joints' world-convention Jacobians ``(6, n)`` (``data.J``); the step forms the end-effector
-            frame's world-aligned Jacobian from them (:func:`nsppc.frame.frame_kernel`) and uses its first m rows.
+            frame's world-aligned Jacobian from them (:func:`nsppc.control.frame.frame_kernel`) and uses its first m rows.
         joint_Jdot: Their time variation (``data.dJ``).
         parent_rotation: World rotation ``(3, 3)`` of the frame's parent joint.
         parent_translation: Its world position ``(3,)`` [m].
@@ -219,7 +219,7 @@ def control_step(
         R_d: Reference orientation ``(3, 3)`` (pose task; anything otherwise).
         w_d: Reference angular velocity ``(3,)`` [rad/s].
         wdot_d: Reference angular acceleration ``(3,)`` [rad/s²].
-        observer: The observer's state rows, advanced in place (see :mod:`nsppc.observers`).
+        observer: The observer's state rows, advanced in place (see :mod:`nsppc.control.observers`).
         memory: The blocks of :data:`MEMORY_BLOCKS` (:func:`memory_layout`), in and out:
 
             * ``scalars``: time, gains and flags, indexed by :data:`T0` … :data:`TASK_DIM` (the task dimension m);

@@ -1,9 +1,9 @@
 """Self-contained HTML replays of a run, viewable offline in any browser.
 
-:func:`export_html` turns a :class:`~nsppc.simlog.SimLog` into one HTML file: meshcat's viewer (three.js, inlined)
+:func:`export_html` turns a :class:`~nsppc.sim.simlog.SimLog` into one HTML file: meshcat's viewer (three.js, inlined)
 with the robot's motion over the whole run as an animation (the viewer's "Animations" panel plays, pauses and
 scrubs it, at real time), the set points as spheres, the end-effector trail as a line, and an arrow at the point
-of application of each :class:`~nsppc.disturbances.PointForce` while it acts, its length proportional to the
+of application of each :class:`~nsppc.sim.disturbances.PointForce` while it acts, its length proportional to the
 force. The page title gives each force's peak magnitude and the arrows' scale.
 
 >>> log = Simulator(robot, dt=1e-3, disturbances=[push]).run(controller, q0, v0, 10.0)   # doctest: +SKIP
@@ -48,11 +48,11 @@ import zmq
 from meshcat.animation import Animation
 from meshcat.visualizer import ViewerWindow
 
-from .atomic import atomic_open, atomic_write_bytes
-from .disturbances import PointForce
-from .errors import NsppcError, list_choices
-from .robot import Robot
-from .simlog import SimLog
+from nsppc.atomic import atomic_open, atomic_write_bytes
+from nsppc.errors import NsppcError, list_choices
+from nsppc.model.robot import Robot
+from nsppc.sim.disturbances import PointForce
+from nsppc.sim.simlog import SimLog
 
 __all__ = ["CHROMIUM_FLAGS", "CHROMIUM_NAMES", "ReplayError", "export_html", "find_chromium", "screenshot"]
 
@@ -682,7 +682,7 @@ def export_html(
         path: The HTML file to write (atomically); its folder must exist.
         setpoints: Set points to mark, shape ``(n, 2)`` (planar tasks: drawn at the end effector's height) or
             ``(n, 3+)`` (the first three columns are a position) [m]; a single point may be given as a vector.
-        forces: The point forces to draw, usually the run's :class:`~nsppc.disturbances.PointForce`
+        forces: The point forces to draw, usually the run's :class:`~nsppc.sim.disturbances.PointForce`
             disturbances (an arrow for the force; a pure torque is not drawn).
         fps: Frames per second of the animation: the log is decimated to this rate (the nearest logged row
             per frame), which sets the file's size for long runs.

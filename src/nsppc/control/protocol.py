@@ -18,7 +18,7 @@ from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-from .errors import ControllerError, did_you_mean, list_choices
+from nsppc.errors import ControllerError, did_you_mean, list_choices
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
@@ -116,10 +116,11 @@ def register_controller(name: str, params_type: type) -> Callable[[ControllerFac
 
 
 def controller_types() -> list[str]:
-    """The registered controller type names."""
-    from . import baselines as _baselines  # noqa: F401  (registers the baselines beside PPC)
-    from . import ppc as _ppc  # noqa: F401
+    """The registered controller type names.
 
+    Each controller module registers itself when it is imported; :mod:`nsppc.control` imports PPC and the
+    baselines.
+    """
     return sorted(_REGISTRY)
 
 

@@ -1,6 +1,6 @@
 """The end-effector frame's pose, Jacobian and Jacobian time variation from Pinocchio's joint Jacobians.
 
-After ``computeCoriolisMatrix`` (:meth:`nsppc.robot.Robot.dynamics_terms`), Pinocchio's ``Data`` holds the
+After ``computeCoriolisMatrix`` (:meth:`nsppc.model.robot.Robot.dynamics_terms`), Pinocchio's ``Data`` holds the
 Jacobian of every joint in the world convention (``data.J``: column ``j`` is the spatial velocity ``[v₀ⱼ; ωⱼ]``
 of the moving body, taken at the world origin, per unit velocity of joint ``j``), its time variation
 (``data.dJ``) and the joint placements (``data.oMi``). For a frame fixed at ``(R_f, p_f)`` in its parent joint,
@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .linalg import inline_kernel
+from nsppc.control.linalg import inline_kernel
 
 __all__ = ["frame_kernel"]
 

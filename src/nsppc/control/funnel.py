@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import FunnelError
-from .linalg import inline_kernel
+from nsppc.control.linalg import inline_kernel
+from nsppc.errors import FunnelError
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from .atomic import atomic_open
-from .errors import SimulationError
+from nsppc.atomic import atomic_open
+from nsppc.errors import SimulationError
 
 __all__ = ["DIAG_PREFIX", "FORMAT_VERSION", "MetaValue", "SimLog"]
 

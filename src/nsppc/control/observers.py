@@ -14,8 +14,8 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
-from .linalg import inline_kernel
-from .robot import Terms
+from nsppc.control.linalg import inline_kernel
+from nsppc.model.robot import Terms
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 ObserverName = Literal["adaptive", "momentum", "none"]

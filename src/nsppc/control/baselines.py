@@ -1,6 +1,6 @@
 """Baseline controllers registered beside PPC: task-space PID, joint-space PID on IK targets, and impedance.
 
-All three follow :class:`nsppc.protocol.Controller` and take their gains from a tuning rule (a natural frequency
+All three follow :class:`nsppc.control.protocol.Controller` and take their gains from a tuning rule (a natural frequency
 ω [rad/s], a damping ratio ζ [-] and, for the PIDs, an integral time T_i [s]) turned into matrices from the
 robot's own inertias at :meth:`reset`, so that one default serves the planar arm (inertias ~30–300 kg m²) and
 the Panda (~0.01–3 kg m²). The defaults are in the same bandwidth class as PPC's (task ω = 25 rad/s, critically
@@ -20,9 +20,10 @@ damped, null-space posture spring at 8 rad/s) and were not chosen to lose.
 
       τ = g + C q̇ + Jᵀ Mx(q)(−ω² e − 2ζω ė − b) + (I − Jᵀ J#ᵀ)(−Kn q̃ − Dn q̇)
 
-Here ``e``, ``ė``, ``J`` and ``b`` are those of :func:`nsppc.task.task_error` (``ë = J q̈ + b``), so the pose task's
+Here ``e``, ``ė``, ``J`` and ``b`` are those of :func:`nsppc.control.task.task_error` (``ë = J q̈ + b``), so the pose
+task's
 orientation rows work in every controller and ``e`` means the same as in PPC's logs; ``J# = M⁻¹ Jᵀ Mx`` with
-``Mx = (J M⁻¹ Jᵀ)⁻¹`` (damped near singular configurations, :class:`~nsppc.nullspace.SingularityDamping`).
+``Mx = (J M⁻¹ Jᵀ)⁻¹`` (damped near singular configurations, :class:`~nsppc.control.nullspace.SingularityDamping`).
 Every controller reports the diagnostics ``e``, ``edot`` and ``segment`` (index of the current set point, as a
 float) with the same keys and shapes at every step, plus its own (listed in each class).
 """
@@ -35,12 +36,12 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ControllerError, RobotModelError
-from .nullspace import Decomposition, NullSpaceBasis, SingularityDamping
-from .protocol import Command, check_measured_state, register_controller
-from .reference import Plan, Reference, SetpointPlan, Setpoints, minimum_jerk
-from .robot import Robot, Terms
-from .task import TaskError, task_error
+from nsppc.control.nullspace import Decomposition, NullSpaceBasis, SingularityDamping
+from nsppc.control.protocol import Command, check_measured_state, register_controller
+from nsppc.control.reference import Plan, Reference, SetpointPlan, Setpoints, minimum_jerk
+from nsppc.control.task import TaskError, task_error
+from nsppc.errors import ControllerError, RobotModelError
+from nsppc.model.robot import Robot, Terms
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
@@ -320,11 +321,11 @@ class PIDJointController:
 
     Args:
         robot: The controller's model of the robot.
-        reference: :class:`~nsppc.reference.Setpoints` (a general trajectory has no set points to solve IK for).
+        reference: :class:`~nsppc.control.reference.Setpoints` (a general trajectory has no set points to solve IK for).
         params: Gains.
 
     Raises:
-        ControllerError: The reference is not :class:`~nsppc.reference.Setpoints` (here), or IK fails for one of
+        ControllerError: The reference is not :class:`~nsppc.control.reference.Setpoints` (here), or IK fails for one of
             the set points (at reset).
 
     Diagnostics of each step: ``e`` (the task error against the Cartesian reference, as PPC's), ``edot``,
@@ -443,7 +444,7 @@ class ImpedanceController:
     """Classical Cartesian impedance (operational-space PD) with a dynamically consistent null space.
 
     ``τ = g + C q̇ + Jᵀ F + (I − Jᵀ J#ᵀ)(−Kn q̃ − Dn q̇)`` with ``F = Mx(q)(−ω² e − 2ζω ė − b)``, ``b`` the bias of
-    :func:`~nsppc.task.task_error` (it holds ``J̇ q̇ − ẍ_d``, so the reference acceleration is fed forward) and
+    :func:`~nsppc.control.task.task_error` (it holds ``J̇ q̇ − ẍ_d``, so the reference acceleration is fed forward) and
     ``q̃ = q ⊖ q_d``. As ``J M⁻¹ (I − Jᵀ J#ᵀ) = 0``, the plant gives ``ë = J q̈ + b = −ω² e − 2ζω ė``.
 
     Args:

@@ -15,8 +15,8 @@ from typing import Any, Literal, cast, get_args
 import numpy as np
 import pinocchio as pin
 
-from .errors import RobotModelError, URDFError, did_you_mean, list_choices
-from .urdf_check import validate_urdf
+from nsppc.errors import RobotModelError, URDFError, did_you_mean, list_choices
+from nsppc.model.urdf_check import validate_urdf
 
 TaskName = Literal["xy", "xyz", "pose"]
 TASKS: tuple[str, ...] = get_args(TaskName)
@@ -385,7 +385,7 @@ class Robot:
         Raises:
             RobotModelError: The target is not reached (for example out of the arm's reach).
         """
-        from .so3 import log3
+        from nsppc.control.so3 import log3
 
         q = self.neutral() if q_guess is None else np.array(q_guess, dtype=float)
         target = np.asarray(x, dtype=float)
@@ -426,7 +426,8 @@ class Robot:
         (15.0 → 7.4 µs; 20 joints 3.0 → 2.3 µs) for 0.08 µs more on the planar arm and the Panda (measured).
 
         The passes also leave in ``Data`` the joint Jacobians, their time variation and the joint placements of
-        ``(q, v)``: :meth:`frame_views` reads them there, and :func:`nsppc.frame.frame_kernel` turns them into the
+        ``(q, v)``: :meth:`frame_views` reads them there, and :func:`nsppc.control.frame.frame_kernel` turns them
+        into the
         end-effector frame's terms (1.1 µs less than Pinocchio's three frame getters on the planar arm).
 
         Args:

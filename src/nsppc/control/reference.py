@@ -13,8 +13,8 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
-from .errors import ControllerError, list_choices
-from .so3 import exp3, log3
+from nsppc.control.so3 import exp3, log3
+from nsppc.errors import ControllerError, list_choices
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 Profile = Literal["step", "minjerk"]

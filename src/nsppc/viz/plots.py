@@ -20,9 +20,10 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .atomic import atomic_write_bytes
-from .funnel import FunnelSpec
-from .metrics import (
+from nsppc.atomic import atomic_write_bytes
+from nsppc.control.funnel import FunnelSpec
+from nsppc.control.reference import Plan
+from nsppc.metrics import (
     _deflection,
     _evaluate,
     funnel_bounds,
@@ -31,9 +32,8 @@ from .metrics import (
     restart_indices,
     task_funnel,
 )
-from .reference import Plan
-from .robot import Robot
-from .simlog import SimLog
+from nsppc.model.robot import Robot
+from nsppc.sim.simlog import SimLog
 
 __all__ = ["PLOT_FILES", "plot_comparison", "plot_run"]
 

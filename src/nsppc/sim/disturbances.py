@@ -25,10 +25,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from .errors import SimulationError, list_choices
+from nsppc.errors import SimulationError, list_choices
 
 if TYPE_CHECKING:
-    from .robot import Robot
+    from nsppc.model.robot import Robot
 
 __all__ = [
     "BoundDisturbances",

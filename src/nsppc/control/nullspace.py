@@ -35,7 +35,15 @@ from typing import Any
 
 import numpy as np
 
-from .linalg import apply_q, form_q, householder, inline_kernel, kernel, smallest_singular_value, symmetric_eig
+from nsppc.control.linalg import (
+    apply_q,
+    form_q,
+    householder,
+    inline_kernel,
+    kernel,
+    smallest_singular_value,
+    symmetric_eig,
+)
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
@@ -230,7 +238,8 @@ def null_basis(
         Zt: In: the previous orthonormal basis as rows ``Zᵀ`` (read if ``follow``); out: the new one,
             ``J Z = 0``, ``ZᵀZ = I``.
         follow: Align to the previous basis (else the basis ``Q[:, m:]`` of the QR factorization).
-        U: Out: the Householder reflectors of ``Jᵀ = Q [R; 0]`` ``(m, n)`` (see :func:`nsppc.linalg.householder`).
+        U: Out: the Householder reflectors of ``Jᵀ = Q [R; 0]`` ``(m, n)`` (see
+        :func:`nsppc.control.linalg.householder`).
         R: Out: the triangular factor ``(m, m)``; its singular values are those of ``J``, and ``J = Rᵀ Q₁ᵀ``.
         Q1t: Out: ``Q₁ᵀ`` ``(m, n)``, orthonormal rows spanning the row space of ``J`` (the complement of ``Z``).
         wide: Scratch of ``3m + 1`` rows of width ``n`` (C-ordered).

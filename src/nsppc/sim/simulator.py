@@ -24,12 +24,12 @@ from typing import Any, Literal, get_args
 import numpy as np
 import pinocchio as pin
 
-from .disturbances import BoundDisturbances, Disturbance, bind_disturbances
-from .errors import SimulationDiverged, SimulationError
-from .linalg import kernel
-from .protocol import Controller, Diagnostics
-from .robot import Robot
-from .simlog import MetaValue, SimLog
+from nsppc.control.linalg import kernel
+from nsppc.control.protocol import Controller, Diagnostics
+from nsppc.errors import SimulationDiverged, SimulationError
+from nsppc.model.robot import Robot
+from nsppc.sim.disturbances import BoundDisturbances, Disturbance, bind_disturbances
+from nsppc.sim.simlog import MetaValue, SimLog
 
 __all__ = ["INTEGRATORS", "IntegratorName", "Simulator"]
 
@@ -290,8 +290,8 @@ class Simulator:
             physics_dt: Physics step [s] (default ``dt``); ``dt / physics_dt`` must be an integer.
             integrator: ``"rk4"`` (classic Runge-Kutta on the manifold) or ``"euler"`` (semi-implicit:
                 ``v⁺ = v + h a``, ``q⁺ = q ⊕ h v⁺``).
-            disturbances: :class:`~nsppc.disturbances.JointTorque` and
-                :class:`~nsppc.disturbances.PointForce` objects.
+            disturbances: :class:`~nsppc.sim.disturbances.JointTorque` and
+                :class:`~nsppc.sim.disturbances.PointForce` objects.
             torque_limits: ``None`` (no limits), ``"urdf"`` (the plant's effort limits) or one limit per joint
                 [N m] (``inf`` for none). Commanded torques are clipped to ``±limit``.
             max_speed: Largest joint speed before the run is declared diverged [rad/s or m/s].
@@ -763,7 +763,7 @@ class Simulator:
         logged with the true state, and held while the physics advances by ``dt``.
 
         Args:
-            controller: The controller (see :class:`~nsppc.protocol.Controller`).
+            controller: The controller (see :class:`~nsppc.control.protocol.Controller`).
             q0: Initial configuration ``(nq,)``.
             v0: Initial velocity ``(nv,)``.
             duration: Simulated time [s].
@@ -950,7 +950,7 @@ class Simulator:
     ) -> None:
         """Copy one step's diagnostics into the preallocated arrays (created at the first step).
 
-        :class:`~nsppc.protocol.Diagnostics` with the first step's layout are copied as one row of a table whose
+        :class:`~nsppc.control.protocol.Diagnostics` with the first step's layout are copied as one row of a table whose
         column blocks are the stored arrays; other mappings key by key.
         """
         if k == 0:

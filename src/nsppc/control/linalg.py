@@ -19,7 +19,7 @@ import numpy as np
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from . import kernel_cache
+from nsppc.control import kernel_cache
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 

@@ -27,15 +27,15 @@ from typing import Any
 
 import numpy as np
 
-from . import control_law as law
-from .errors import ControllerError, NsppcWarning, list_choices
-from .funnel import Funnel, FunnelSpec
-from .nullspace import NullSpaceBasis, SingularityDamping
-from .observers import OBSERVERS, AdaptiveObserver, DisturbanceObserver, MomentumObserver, NoObserver
-from .protocol import Command, Diagnostics, check_measured_state, register_controller
-from .reference import Plan, Reference, RefSample
-from .robot import Robot
-from .task import check_reference, error_of
+from nsppc.control import law as law
+from nsppc.control.funnel import Funnel, FunnelSpec
+from nsppc.control.nullspace import NullSpaceBasis, SingularityDamping
+from nsppc.control.observers import OBSERVERS, AdaptiveObserver, DisturbanceObserver, MomentumObserver, NoObserver
+from nsppc.control.protocol import Command, Diagnostics, check_measured_state, register_controller
+from nsppc.control.reference import Plan, Reference, RefSample
+from nsppc.control.task import check_reference, error_of
+from nsppc.errors import ControllerError, NsppcWarning, list_choices
+from nsppc.model.robot import Robot
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 FUNNEL_RECOVERIES: tuple[str, ...] = ("widen", "clamp")
@@ -47,7 +47,7 @@ _new_tuple = tuple.__new__
 
 
 def _memory_block(memory: FloatArray, layout: dict[str, tuple[int, int]], name: str) -> FloatArray:
-    """The block ``name`` of the kernel's memory (a view; :func:`nsppc.control_law.memory_layout`)."""
+    """The block ``name`` of the kernel's memory (a view; :func:`nsppc.control.law.memory_layout`)."""
     start, size = layout[name]
     return memory[start : start + size]
 
@@ -209,7 +209,7 @@ class PPCParams:
 
 
 class PPCController:
-    """Null-space prescribed-performance controller (a :class:`nsppc.protocol.Controller`).
+    """Null-space prescribed-performance controller (a :class:`nsppc.control.protocol.Controller`).
 
     Args:
         robot: The controller's model of the robot (its own ``Data`` is used for the terms).
@@ -375,9 +375,9 @@ class PPCController:
         self._prepare_kernel()
 
     def _prepare_kernel(self) -> None:
-        """The memory :func:`nsppc.control_law.control_step` reads and writes, built once per reset.
+        """The memory :func:`nsppc.control.law.control_step` reads and writes, built once per reset.
 
-        The attributes below are views into its blocks (:func:`nsppc.control_law.memory_layout`).
+        The attributes below are views into its blocks (:func:`nsppc.control.law.memory_layout`).
         """
         p = self.params
         n, m = self.robot.nv, self.robot.task_dim

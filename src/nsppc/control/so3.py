@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .linalg import kernel
+from nsppc.control.linalg import kernel
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 

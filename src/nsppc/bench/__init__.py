@@ -1,0 +1,1 @@
+"""The benchmarks: PPC against the baselines, robustness under faults, step timing."""

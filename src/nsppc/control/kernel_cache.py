@@ -1,0 +1,105 @@
+"""The on-disk cache of the compiled kernels, kept in step with the sources that hold compiled code.
+
+Numba's cache (``cache=True``) is invalidated when the file of the cached function changes, but not when a
+kernel it calls from another file changes (a documented limitation): after an edit of ``nullspace.py`` alone, a
+cached ``law.control_step`` would go on running the old basis code. :func:`refresh` therefore keys the whole cache
+folder on a hash of every source file of the package that holds compiled code (a file that uses one of
+:data:`KERNEL_MARKERS`), and empties it when the hash changes. Editing any other file (the command line, the
+plots, a module of pure Python) recompiles nothing. It runs once, when :mod:`nsppc.control.linalg` (imported by
+every kernel module) is imported, before any kernel is loaded.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numba
+
+from nsppc.atomic import atomic_write_bytes
+
+#: The file, in the cache folder, holding the hash of the sources the cached kernels were compiled from.
+STAMP_NAME = "nsppc-sources.sha256"
+#: The package's root folder (``nsppc/``).
+PACKAGE = Path(__file__).resolve().parents[1]
+#: Text that marks a source file as holding compiled code.
+KERNEL_MARKERS: tuple[str, ...] = ("@kernel", "@inline_kernel", "numba.njit", "structref")
+
+
+@numba.njit(cache=True)
+def _probe() -> int:  # never called: its cache locator tells where this package's kernels are cached
+    return 0
+
+
+def kernel_sources(package: Path = PACKAGE) -> list[Path]:
+    """The package's Python files that hold compiled code, sorted by path."""
+    return sorted(
+        source
+        for source in package.rglob("*.py")
+        if any(marker in source.read_text(encoding="utf-8") for marker in KERNEL_MARKERS)
+    )
+
+
+def sources_hash(package: Path = PACKAGE) -> str:
+    """SHA-256 of the paths and contents of the package's files that hold compiled code."""
+    digest = hashlib.sha256()
+    for source in kernel_sources(package):
+        digest.update(source.relative_to(package).as_posix().encode())
+        digest.update(source.read_bytes())
+    return digest.hexdigest()
+
+
+def cache_folder() -> Path | None:
+    """Where Numba caches this package's kernels (in ``__pycache__``, or under ``NUMBA_CACHE_DIR``)."""
+    folder = getattr(getattr(_probe, "_cache", None), "cache_path", None)
+    return None if folder is None else Path(folder)
+
+
+def cache_folders(package: Path = PACKAGE) -> list[Path]:
+    """The cache folders of every folder of ``package`` that holds compiled code.
+
+    Numba caches a function beside its file (``__pycache__``) or, under ``NUMBA_CACHE_DIR`` or the user-wide
+    fallback, in a tree that mirrors the absolute path of its folder; the probe's folder tells which.
+    """
+    probe = cache_folder()
+    if probe is None:
+        return []
+    here = Path(__file__).resolve().parent
+    folders = sorted({source.parent for source in kernel_sources(package)})
+    if probe == here / "__pycache__":
+        return [folder / "__pycache__" for folder in folders]
+    base = Path(*probe.parts[: len(probe.parts) - (len(here.parts) - 1)])
+    return [base.joinpath(*folder.parts[1:]) for folder in folders]
+
+
+def refresh(folder: Path | None = None, package: Path = PACKAGE) -> bool:
+    """Empty the kernel cache if it was filled from other sources than ``package``'s compiled code.
+
+    Args:
+        folder: One cache folder to check and empty (a test's); by default the package's (:func:`cache_folders`),
+            stamped in the probe's folder.
+        package: The package whose kernel sources key the cache.
+
+    Returns:
+        Whether cached kernels were dropped (the next call of each kernel compiles it again). A folder that cannot
+        be read or written is left alone: Numba then compiles in memory.
+    """
+    stamp_folder = cache_folder() if folder is None else folder
+    if stamp_folder is None:
+        return False
+    folders = [folder] if folder is not None else cache_folders(package)
+    stamp = sources_hash(package)
+    stamp_file = stamp_folder / STAMP_NAME
+    try:
+        if stamp_file.read_text() == stamp:
+            return False
+    except OSError:
+        pass
+    try:
+        for cached in (cached for each in folders for pattern in ("*.nbi", "*.nbc") for cached in each.glob(pattern)):
+            cached.unlink(missing_ok=True)
+        stamp_folder.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(stamp_file, stamp.encode())
+    except OSError:
+        return False
+    return True

@@ -1,0 +1,1 @@
+"""Robot models: URDF or example-robot-data arms in Pinocchio, and our own URDF checks."""
