@@ -74,18 +74,18 @@ def _bench(args: argparse.Namespace) -> int:
     if args.speed:
         if args.robustness or args.step or args.jobs != 1 or args.quick or args.resume:
             raise NsppcError("--speed takes only --out")
-        from nsppc.bench.compare.speed import run_speed_benchmark
+        from nsppc.bench.speed import run_speed_benchmark
 
         return run_speed_benchmark(Path(args.out) if args.out else Path("out/speed"))
     if args.robustness:
-        from nsppc.bench.compare.robustness import EXTRA_SCENARIOS, SCENARIOS, run_robustness
+        from nsppc.bench.robustness import EXTRA_SCENARIOS, SCENARIOS, run_robustness
 
         scenarios = (*SCENARIOS, *EXTRA_SCENARIOS) if args.step else SCENARIOS
         out = Path(args.out) if args.out else Path("out/robustness")
         return run_robustness(out, quick=args.quick, resume=args.resume, scenarios=scenarios, jobs=args.jobs)
     if args.step or args.jobs != 1:
         raise NsppcError("--step and --jobs belong to --robustness")
-    from nsppc.bench.compare.compare import run_benchmark
+    from nsppc.bench.compare import run_benchmark
 
     return run_benchmark(Path(args.out) if args.out else Path("out/bench"), quick=args.quick, resume=args.resume)
 

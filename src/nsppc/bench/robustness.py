@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from nsppc.atomic import atomic_write_bytes
-from nsppc.bench.compare.compare import CONFIGS, labels, scenario_config
+from nsppc.bench.compare import CONFIGS, labels, scenario_config
 from nsppc.config import DisturbanceConfig, ExperimentConfig, load_config
 from nsppc.experiment import build_robot, run_experiment
 from nsppc.sim.simlog import DIAG_PREFIX
