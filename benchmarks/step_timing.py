@@ -1,4 +1,8 @@
-"""Time the control step against Pinocchio's floor (the same as ``nsppc bench --speed``); see src/nsppc/speed.py."""
+"""Time the control step against Pinocchio (the same as ``nsppc bench --speed``); see src/nsppc/bench/speed.py.
+
+Also the point-force scenarios with and without the force (src/nsppc/bench/force_timing.py) and the paper
+scenario's real-time factor.
+"""
 
 from __future__ import annotations
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +30,21 @@ def test_time_robot_fills_every_field(tmp_path: Path) -> None:
     assert timing.control.min <= timing.control.median <= timing.control.p90
     table = markdown_table([timing], "test machine")
     assert "| planar3 | xy | 3 |" in table and "test machine" in table
+
+
+def test_time_robot_reports_the_step_s_own_pinocchio_calls() -> None:
+    robot = Robot.from_urdf(Path(__file__).parents[1] / "urdf/planar3/planar3.urdf", "ee", "xy")
+    timing = time_robot("planar3", robot, robot.solve_ik([0.4, 2.0], [0.5, 1.3, 1.3]), repetitions=50)
+    for value in (timing.pinocchio_us, timing.ratio_pinocchio):
+        assert np.isfinite(value) and value > 0
+    assert timing.pinocchio_us == timing.pinocchio.median
+    assert timing.ratio_pinocchio == timing.step_us / timing.pinocchio_us
+    assert timing.pinocchio.min <= timing.pinocchio.median <= timing.pinocchio.p90
+    record = asdict(timing)
+    assert {"floor_us", "pinocchio_us", "ratio", "ratio_pinocchio", "pinocchio"} <= record.keys()
+    table = markdown_table([timing], "test machine")
+    assert "| floor_us | pinocchio_us | control_us | step_us | ratio | ratio_pinocchio |" in table
+    assert table.splitlines()[-1].count("|") == 10
 
 
 def test_paper_run_timing_reports_every_phase_and_the_median_simulation() -> None:

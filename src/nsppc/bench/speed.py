@@ -1,21 +1,26 @@
-"""Step timing: what one control step costs against the Pinocchio work it cannot avoid (``nsppc bench --speed``).
+"""Step timing: what one control step costs against Pinocchio's own work (``nsppc bench --speed``).
 
 For each robot and task, in one process, after a warm-up, over many repetitions (median, min, p90):
 
-* ``floor_us``: the minimal Pinocchio work of one control step plus one physics step, called directly:
-  ``computeAllTerms``, the frame Jacobian, ``J̇q̇`` from the frame's classical acceleration,
-  ``computeMinverse(q)``, ``aba`` and ``integrate``;
+* ``floor_us``: a fixed set of Pinocchio calls of the kind one control step plus one physics step needs
+  (:func:`nsppc.bench.floors.floor_calls`: ``computeAllTerms``, the frame Jacobian, ``J̇q̇``,
+  ``computeMinverse``, ``aba``, ``integrate``), the reference of the speed targets;
+* ``pinocchio_us``: exactly the Pinocchio calls the timed control step and physics step make
+  (:func:`nsppc.bench.floors.pinocchio_calls`: ``computeCoriolisMatrix``, ``crba``, ``computeGeneralizedGravity``
+  and the physics' one ``aba``);
 * ``control_us``: ``PPCController.compute`` for a measured ``(t, q, v)`` (terms included);
 * ``step_us``: the control step plus one simulator step (``Simulator.step``: one semi-implicit Euler step at the
   control period, the cheapest the simulator offers), as a run costs per control period; both are timed in one
   closed loop holding a set point 1 cm away, so that the state evolves as in a run;
-* the floor calls and the loop steps alternate in blocks of 50, so that a slow spell of a shared machine (timings
-  here move by ±20 % from one second to the next) slows both alike;
-* ``ratio = step_us / floor_us``.
+* the floor calls, the Pinocchio calls and the loop steps alternate in blocks of 50, so that a slow spell of a
+  shared machine (timings here move by ±20 % from one second to the next) slows them alike;
+* ``ratio = step_us / floor_us`` and ``ratio_pinocchio = step_us / pinocchio_us``.
 
 Robots: the planar arm (``xy``), the Panda (``xyz``, ``pose``) and generated serial chains of 20 and 50 revolute
-joints (``pose``). Also the wall time and peak memory of ``nsppc run`` on the paper's planar scenario, by phase,
-and its simulation's real-time factor (median of repeated runs: :func:`time_paper_run`).
+joints (``pose``). Also the shipped scenarios with a point force on a link, per control period of the full
+simulation loop with and without the force (:mod:`nsppc.bench.force_timing`), and the wall time and peak memory of
+``nsppc run`` on the paper's planar scenario, by phase, and its simulation's real-time factor (median of repeated
+runs: :func:`time_paper_run`).
 Timings are measurements for this machine, never asserted by tests.
 """
 
@@ -36,6 +41,8 @@ import numpy as np
 import pinocchio as pin
 
 from nsppc.atomic import atomic_write_bytes
+from nsppc.bench.floors import floor_calls, pinocchio_calls
+from nsppc.bench.force_timing import FORCE_SCENARIOS, force_table, time_force_scenario
 from nsppc.control.ppc import PPCController, PPCParams
 from nsppc.control.reference import Setpoints
 from nsppc.errors import NsppcWarning
@@ -43,7 +50,7 @@ from nsppc.model.robot import Robot
 from nsppc.sim.simulator import Simulator
 
 ROOT = Path(__file__).resolve().parents[3]
-#: Calls per block when floor calls and loop steps alternate.
+#: Calls per block when the reference calls and the loop steps alternate.
 _BLOCK = 50
 PANDA_READY = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
 
@@ -59,16 +66,35 @@ class Timing:
 
 @dataclass(frozen=True)
 class StepTiming:
-    """One robot and task (the fields of ``step_timing.json``)."""
+    """One robot and task (the entries of ``robots`` in ``step_timing.json``; times in µs, medians).
+
+    Attributes:
+        robot: The robot's name.
+        task: The task.
+        nv: Number of joints.
+        floor_us: The floor calls (:func:`nsppc.bench.floors.floor_calls`).
+        pinocchio_us: The step's own Pinocchio calls (:func:`nsppc.bench.floors.pinocchio_calls`).
+        control_us: One control step (terms included).
+        step_us: One control step plus one physics step.
+        ratio: ``step_us / floor_us``.
+        ratio_pinocchio: ``step_us / pinocchio_us``.
+        floor: ``floor_us``'s median, minimum and 90th percentile.
+        pinocchio: The same of ``pinocchio_us``.
+        control: The same of ``control_us``.
+        step: The same of ``step_us``.
+    """
 
     robot: str
     task: str
     nv: int
     floor_us: float
+    pinocchio_us: float
     control_us: float
     step_us: float
     ratio: float
+    ratio_pinocchio: float
     floor: Timing
+    pinocchio: Timing
     control: Timing
     step: Timing
 
@@ -116,37 +142,39 @@ def _cases(folder: Path) -> list[tuple[str, Robot, np.ndarray[Any, Any]]]:
 
 
 def time_robot(name: str, robot: Robot, q: np.ndarray[Any, Any], repetitions: int) -> StepTiming:
-    """Measure the floor, the control step and the control + physics step of one robot and task."""
+    """Measure both Pinocchio references, the control step and the control + physics step of one robot and task.
+
+    Args:
+        name: The robot's name in the table.
+        robot: The robot (its task is timed).
+        q: Start configuration ``(nq,)`` [rad].
+        repetitions: Timed loop steps (at least; whole blocks of 50).
+
+    Returns:
+        The medians, the ratios and each timing's spread.
+    """
     rng = np.random.default_rng(0)
     v = 0.1 * rng.standard_normal(robot.nv)
-    model, data, fid = robot.model, robot.model.createData(), robot.frame_id
-    tau0 = np.zeros(robot.nv)
     h = 1e-3
-    LWA = pin.LOCAL_WORLD_ALIGNED
-
-    def floor() -> None:
-        pin.computeAllTerms(model, data, q, v)
-        pin.getFrameJacobian(model, data, fid, LWA)
-        pin.getFrameClassicalAcceleration(model, data, fid, LWA)
-        pin.computeMinverse(model, data, q)
-        pin.aba(model, data, q, v, tau0)
-        pin.integrate(model, q, h * v)
-
     target = robot.task_position(q) + 0.01
     reference = Setpoints(np.array([target]), move_time=1e6, hold_time=1.0)
     controller = PPCController(robot, reference, PPCParams(control_period=h))
     simulator = Simulator(robot, h, integrator="euler")
+    floor = floor_calls(robot, q, v, h)
+    pinocchio = pinocchio_calls(robot, simulator, q, v)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NsppcWarning)
         controller.reset(0.0, q, v)
     # The control and physics steps are timed inside one closed loop, so that the state evolves as in a run
-    # (a controller called again and again on a frozen state winds its observer up). Floor calls and loop steps
-    # alternate in blocks, so that a slow spell of a shared machine slows both alike and the ratio holds.
+    # (a controller called again and again on a frozen state winds its observer up). The reference calls and loop steps
+    # alternate in blocks, so that a slow spell of a shared machine slows them alike and the ratios hold.
     for _ in range(200):
         floor()
+        pinocchio()
     state = [np.array(q, dtype=float), np.array(v, dtype=float)]
     clock = time.perf_counter
     floor_samples: list[float] = []
+    pinocchio_samples: list[float] = []
     control_samples: list[float] = []
     step_samples: list[float] = []
     k = 0
@@ -155,6 +183,10 @@ def time_robot(name: str, robot: Robot, q: np.ndarray[Any, Any], repetitions: in
             start = clock()
             floor()
             floor_samples.append(clock() - start)
+        for _ in range(_BLOCK):
+            start = clock()
+            pinocchio()
+            pinocchio_samples.append(clock() - start)
         for _ in range(_BLOCK):
             k += 1
             t = k * h
@@ -166,9 +198,23 @@ def time_robot(name: str, robot: Robot, q: np.ndarray[Any, Any], repetitions: in
             if k > 200:  # warm-up
                 control_samples.append(middle - start)
                 step_samples.append(end - start)
-    f = _summary(floor_samples)
+    f, p = _summary(floor_samples), _summary(pinocchio_samples)
     c, s = _summary(control_samples), _summary(step_samples)
-    return StepTiming(name, robot.task, robot.nv, f.median, c.median, s.median, s.median / f.median, f, c, s)
+    return StepTiming(
+        robot=name,
+        task=robot.task,
+        nv=robot.nv,
+        floor_us=f.median,
+        pinocchio_us=p.median,
+        control_us=c.median,
+        step_us=s.median,
+        ratio=s.median / f.median,
+        ratio_pinocchio=s.median / p.median,
+        floor=f,
+        pinocchio=p,
+        control=c,
+        step=s,
+    )
 
 
 def time_paper_run(repeats: int = 7) -> dict[str, float]:
@@ -214,19 +260,23 @@ def markdown_table(timings: list[StepTiming], machine: str) -> str:
     lines = [
         f"Measured on {machine} (medians [µs]; `nsppc bench --speed`).",
         "",
-        "| robot | task | nv | floor_us | control_us | step_us | ratio |",
-        "|---|---|---|---|---|---|---|",
+        "| robot | task | nv | floor_us | pinocchio_us | control_us | step_us | ratio | ratio_pinocchio |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for t in timings:
         lines.append(
-            f"| {t.robot} | {t.task} | {t.nv} | {t.floor_us:.1f} | {t.control_us:.1f} | {t.step_us:.1f} "
-            f"| {t.ratio:.1f} |"
+            f"| {t.robot} | {t.task} | {t.nv} | {t.floor_us:.1f} | {t.pinocchio_us:.1f} | {t.control_us:.1f} "
+            f"| {t.step_us:.1f} | {t.ratio:.1f} | {t.ratio_pinocchio:.1f} |"
         )
     return "\n".join(lines) + "\n"
 
 
 def run_speed_benchmark(out: Path, repetitions: int = 2000) -> int:
-    """Run the step timing and the paper-run timing; write ``step_timing.json`` and ``step_timing.md``.
+    """Run the step timing, the point-force timing and the paper-run timing; print and write the results.
+
+    Args:
+        out: Folder of ``step_timing.json`` and ``step_timing.md`` (created).
+        repetitions: Timed loop steps per robot and task.
 
     Returns:
         The exit status: 0.
@@ -234,6 +284,7 @@ def run_speed_benchmark(out: Path, repetitions: int = 2000) -> int:
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as folder:
         timings = [time_robot(name, robot, q, repetitions) for name, robot, q in _cases(Path(folder))]
+    forces = [time_force_scenario(name) for name in FORCE_SCENARIOS]
     paper = time_paper_run()
     machine = f"{_cpu_name()} ({os.cpu_count()} cores), Python {platform.python_version()}, pin {pin.__version__}"
     record = {
@@ -241,6 +292,7 @@ def run_speed_benchmark(out: Path, repetitions: int = 2000) -> int:
         "pinocchio": pin.__version__,
         "repetitions": repetitions,
         "robots": [asdict(t) for t in timings],
+        "point_force_runs": [asdict(f) for f in forces],
         "paper_run": paper,
         "one_time_costs_s": {"import_nsppc": _import_time(), **_first_step_times()},
         "note": (
@@ -249,7 +301,7 @@ def run_speed_benchmark(out: Path, repetitions: int = 2000) -> int:
         ),
     }
     atomic_write_bytes(out / "step_timing.json", (json.dumps(record, indent=2) + "\n").encode())
-    table = markdown_table(timings, machine)
+    table = markdown_table(timings, machine) + "\n" + force_table(forces)
     costs = record["one_time_costs_s"]
     table += (
         f"\nOne-time costs (fresh interpreter): import nsppc {costs['import_nsppc']:.2f} s; first control step "
