@@ -1,0 +1,208 @@
+"""The frozen objects an experiment configuration is parsed into (by :mod:`nsppc.config.load` only).
+
+Every field carries its unit; the values are checked when they are parsed (:mod:`nsppc.config.sections`), so an
+object of this module always holds a valid configuration.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from nsppc.control.funnel import FunnelSpec
+
+__all__ = [
+    "ControllerConfig",
+    "DisturbanceConfig",
+    "ExperimentConfig",
+    "OutputConfig",
+    "ReferenceConfig",
+    "RobotConfig",
+    "SimulationConfig",
+]
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """The ``robot`` section.
+
+    Attributes:
+        urdf: URDF file (resolved against the config file's folder), or ``None`` when ``example`` is given.
+        example: An example-robot-data name (for example ``"panda"``), or ``None``.
+        ee_frame: End-effector frame; ``None`` takes the example's default.
+        task: ``"xy"``, ``"xyz"`` or ``"pose"``.
+        locked_joints: Joints removed from the model; ``None`` takes the example's default.
+        gravity: Gravity vector [m/s²]; ``None`` keeps ``(0, 0, -9.81)``.
+        q0: Initial configuration [rad]; ``None`` solves it by IK from ``x0``.
+        x0: Initial task position [m], solved by IK from ``q_guess`` when ``q0`` is not given.
+        q_guess: Start of the IK for ``x0`` and the set points [rad]; default: the neutral configuration.
+    """
+
+    urdf: Path | None = None
+    example: str | None = None
+    ee_frame: str | None = None
+    task: str = "xyz"
+    locked_joints: tuple[str, ...] | None = None
+    gravity: tuple[float, ...] | None = None
+    q0: tuple[float, ...] | None = None
+    x0: tuple[float, ...] | None = None
+    q_guess: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The ``controller`` section: a registered type and its params (an instance of its params dataclass)."""
+
+    type: str
+    params: Any
+
+
+@dataclass(frozen=True)
+class ReferenceConfig:
+    """The ``reference`` section.
+
+    Attributes:
+        points: Set points ``(k, d)`` [m] (from ``setpoints`` or ``circle``).
+        orientations: Rotation vectors ``(k, 3)`` [rad] for the pose task, or ``None``.
+        move_time: Time of each move [s].
+        hold_time: Time of each hold [s].
+        profile: ``"step"`` or ``"minjerk"``.
+    """
+
+    points: tuple[tuple[float, ...], ...]
+    orientations: tuple[tuple[float, ...], ...] | None = None
+    move_time: float = 3.0
+    hold_time: float = 2.0
+    profile: str = "step"
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    """One entry of ``disturbances``.
+
+    Attributes:
+        type: ``"joint_torque"`` (a torque τ_d in the paper's convention) or ``"force"`` (a physical push).
+        torque: For ``joint_torque``: τ_d per joint [N m]; for ``force``: a pure torque, world frame [N m].
+        link: For ``force``: the link pushed.
+        point: For ``force``: the point of application in the link's frame [m].
+        force: For ``force``: the force in the world frame [N].
+        during: ``"holds"`` (during every hold), ``"always"``, or ``None`` with ``start``/``stop``.
+        start: Start of the window [s].
+        stop: End of the window [s] (``inf``: never).
+        ramp: Duration of the smooth rise and fall [s].
+    """
+
+    type: str
+    torque: tuple[float, ...] | None = None
+    link: str | None = None
+    point: tuple[float, ...] = (0.0, 0.0, 0.0)
+    force: tuple[float, ...] = (0.0, 0.0, 0.0)
+    during: str | None = None
+    start: float = 0.0
+    stop: float = math.inf
+    ramp: float = 0.0
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """The ``simulation`` section.
+
+    Attributes:
+        dt: Control period [s].
+        physics_dt: Physics step [s]; ``None`` uses ``dt``.
+        integrator: ``"rk4"`` or ``"euler"``.
+        duration: Simulated time [s]; ``None`` ("auto") runs until the last hold ends.
+        torque_limits: ``None``, ``"urdf"`` or one limit per joint [N m].
+        plant_mass_scale: Factor on the plant's link masses and inertias (the controller keeps the nominal model).
+        plant_mass_perturbation: Half-width ``p`` ∈ [0, 1) of the random per-link factors: each joint body's
+            mass and inertia is further scaled by a factor drawn uniformly in ``[1 − p, 1 + p]`` (from ``seed``).
+        max_speed: Joint speed beyond which the run is declared diverged [rad/s].
+        measurement_noise: Standard deviations ``(σ_q, σ_v)`` of the Gaussian noise on the measured
+            configuration [rad] and velocity [rad/s] that the controller is given.
+        measurement_delay: Delay of the measurement given to the controller [control steps].
+        seed: Seed of the measurement noise and of the per-link mass factors (>= 0).
+    """
+
+    dt: float = 1e-3
+    physics_dt: float | None = None
+    integrator: str = "rk4"
+    duration: float | None = None
+    torque_limits: str | tuple[float, ...] | None = None
+    plant_mass_scale: float = 1.0
+    max_speed: float = 1e3
+    plant_mass_perturbation: float = 0.0
+    measurement_noise: tuple[float, float] = (0.0, 0.0)
+    measurement_delay: int = 0
+    seed: int = 0
+
+    def plant_mass_scales(self, bodies: int) -> tuple[float, ...] | None:
+        """The random per-link factors of the plant's masses and inertias, or ``None`` without a perturbation.
+
+        The factors are drawn uniformly in ``[1 − p, 1 + p]`` (``p`` = :attr:`plant_mass_perturbation`) from a
+        generator seeded by :attr:`seed` on a stream of its own (``SeedSequence(seed, spawn_key=(1,))``), so
+        they do not depend on the measurement noise and are the same for every run with the same seed. They
+        apply on top of :attr:`plant_mass_scale`.
+
+        Args:
+            bodies: Number of joint bodies (``model.njoints − 1``).
+
+        Returns:
+            One factor per joint body [-], or ``None`` when ``plant_mass_perturbation`` is 0.
+        """
+        p = self.plant_mass_perturbation
+        if p == 0.0:
+            return None
+        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(_MASS_STREAM,)))
+        return tuple(float(f) for f in rng.uniform(1.0 - p, 1.0 + p, size=bodies))
+
+
+#: Spawn key of the random stream that draws the per-link mass factors (the noise uses the seed itself).
+_MASS_STREAM = 1
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    """The ``output`` section.
+
+    Attributes:
+        plots: Write the PNG plots.
+        html: Write ``replay.html``.
+        fps: Frame rate of the replay [1/s].
+    """
+
+    plots: bool = True
+    html: bool = True
+    fps: float = 30.0
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """A whole experiment.
+
+    Attributes:
+        name: Name of the experiment (default: the file's stem).
+        source: The file it was read from (``None`` for a mapping).
+        robot: The robot section.
+        controller: The controller section.
+        funnel: The scenario's funnel: PPC's funnel, and the bound every controller's metrics are judged by.
+        orientation_rho_inf: ρ∞ of the pose task's orientation rows [rad].
+        reference: The reference section.
+        disturbances: The disturbances.
+        simulation: The simulation section.
+        output: The output section.
+    """
+
+    name: str
+    source: Path | None
+    robot: RobotConfig
+    controller: ControllerConfig
+    funnel: FunnelSpec
+    orientation_rho_inf: float
+    reference: ReferenceConfig
+    disturbances: tuple[DisturbanceConfig, ...] = ()
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)

@@ -1,0 +1,272 @@
+"""Parsing each section of an experiment configuration into its frozen object (:mod:`nsppc.config.schema`).
+
+The valid choices (tasks, profiles, integrators, controller types) come from the modules that define them, so
+the messages always list what the code accepts.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from nsppc.config.schema import ControllerConfig, DisturbanceConfig, ReferenceConfig, RobotConfig, SimulationConfig
+from nsppc.config.values import Section, choice, convert, count, parse_dataclass, positive, vector
+from nsppc.control.funnel import FunnelSpec
+from nsppc.control.protocol import controller_type, controller_types
+from nsppc.control.reference import PROFILES
+from nsppc.errors import ConfigError
+from nsppc.model.robot import TASKS
+from nsppc.sim.simulator import INTEGRATORS
+
+__all__ = [
+    "parse_controller",
+    "parse_disturbance",
+    "parse_funnel",
+    "parse_reference",
+    "parse_robot",
+    "parse_simulation",
+]
+
+
+def parse_robot(data: object, base: Path) -> RobotConfig:
+    """The ``robot`` section; ``urdf`` is resolved against ``base`` and must exist.
+
+    Raises:
+        ConfigError: Neither or both of ``urdf`` and ``example``, a missing file or ``ee_frame``, ``q0`` with
+            ``x0``, an unknown task, or any value of the wrong type.
+    """
+    s = Section(data, "robot")
+    urdf_text = s.take("urdf", str | None, None)
+    example = s.take("example", str | None, None)
+    if (urdf_text is None) == (example is None):
+        raise ConfigError("robot: give exactly one of 'urdf' (a file) or 'example' (an example-robot-data name)")
+    urdf = None
+    if urdf_text is not None:
+        urdf = (base / urdf_text).resolve()
+        if not urdf.is_file():
+            raise ConfigError(f"robot.urdf: file not found: {urdf_text} (looked at {urdf})")
+    locked = s.take("locked_joints", tuple[str, ...] | None, None)
+    gravity = vector(s, "gravity")
+    if gravity is not None and len(gravity) != 3:
+        raise ConfigError(f"robot.gravity: expected 3 numbers [m/s²], got {len(gravity)}")
+    config = RobotConfig(
+        urdf=urdf,
+        example=example,
+        ee_frame=s.take("ee_frame", str | None, None),
+        task=choice(s, "task", TASKS, "xyz"),
+        locked_joints=locked,
+        gravity=gravity,
+        q0=vector(s, "q0"),
+        x0=vector(s, "x0"),
+        q_guess=vector(s, "q_guess"),
+    )
+    if config.urdf is not None and config.ee_frame is None:
+        raise ConfigError("robot.ee_frame: required with 'urdf' (the end-effector frame's name)")
+    if config.q0 is not None and config.x0 is not None:
+        raise ConfigError("robot: give q0 or x0, not both")
+    s.finish(["urdf", "example", "ee_frame", "task", "locked_joints", "gravity", "q0", "x0", "q_guess"])
+    return config
+
+
+def parse_controller(data: object) -> ControllerConfig:
+    """The ``controller`` section: a registered ``type`` and the fields of its params dataclass.
+
+    Raises:
+        ConfigError: An unregistered type, a ``funnel`` key (it is a top-level section), or a bad gain.
+    """
+    s = Section(data, "controller")
+    name = choice(s, "type", controller_types(), "ppc")
+    kind = controller_type(name)
+    rest = {k: v for k, v in s.data.items() if k != "type"}
+    if "funnel" in rest:
+        raise ConfigError("controller.funnel: the funnel is a top-level section ('funnel:'), shared by all controllers")
+    params = parse_dataclass(kind.params_type, rest, "controller")
+    return ControllerConfig(type=name, params=params)
+
+
+def parse_funnel(data: object) -> tuple[FunnelSpec, float]:
+    """The ``funnel`` section: the :class:`FunnelSpec` and ``orientation_rho_inf`` [rad].
+
+    Raises:
+        ConfigError: A key :class:`FunnelSpec` does not have, or a value it rejects.
+    """
+    s = Section(data, "funnel")
+    orientation_rho_inf = positive(s, "orientation_rho_inf", 0.05, "[rad]")
+    rest = {k: v for k, v in s.data.items() if k != "orientation_rho_inf"}
+    return parse_dataclass(FunnelSpec, rest, "funnel"), orientation_rho_inf
+
+
+def parse_reference(data: object) -> ReferenceConfig:
+    """The ``reference`` section; a ``circle`` is turned into its set points here.
+
+    Raises:
+        ConfigError: Neither or both of ``setpoints`` and ``circle``, points of mixed or wrong dimensions, or
+            orientations that do not match the points.
+    """
+    s = Section(data, "reference")
+    if s.has("setpoints") == s.has("circle"):
+        raise ConfigError("reference: give exactly one of 'setpoints' (a list of points) or 'circle'")
+    if s.has("setpoints"):
+        points = s.take("setpoints", tuple[tuple[float, ...], ...], ())
+        if not points or len({len(p) for p in points}) != 1 or len(points[0]) not in (2, 3):
+            raise ConfigError(f"reference.setpoints: expected a list of [x, y] or [x, y, z] points, got {points}")
+    else:
+        c = Section(s.raw("circle"), "reference.circle")
+        center = vector(c, "center")
+        if center is None or len(center) not in (2, 3):
+            raise ConfigError("reference.circle.center: required, [x, y] or [x, y, z] [m]")
+        radius = positive(c, "radius", 0.0, "[m]") if c.has("radius") else None
+        if radius is None:
+            raise ConfigError("reference.circle.radius: required [m]")
+        count = c.take("count", int, 6)
+        if count < 1:
+            raise ConfigError(f"reference.circle.count: must be >= 1, got {count}")
+        start = float(c.take("start_angle", float, 0.0))
+        c.finish(["center", "radius", "count", "start_angle"])
+        angles = start + 2.0 * np.pi * np.arange(count) / count
+        pts = np.tile(np.array(center), (count, 1))
+        pts[:, 0] += radius * np.cos(angles)
+        pts[:, 1] += radius * np.sin(angles)
+        points = tuple(tuple(float(v) for v in p) for p in pts)
+    orientations = s.take("orientations", tuple[tuple[float, ...], ...] | None, None)
+    if orientations is not None and (len(orientations) != len(points) or any(len(o) != 3 for o in orientations)):
+        raise ConfigError(
+            f"reference.orientations: expected {len(points)} rotation vectors of 3 numbers [rad], got {orientations}"
+        )
+    config = ReferenceConfig(
+        points=points,
+        orientations=orientations,
+        move_time=positive(s, "move_time", 3.0, "[s]"),
+        hold_time=positive(s, "hold_time", 2.0, "[s]", allow_zero=True),
+        profile=choice(s, "profile", PROFILES, "step"),
+    )
+    s.finish(["setpoints", "circle", "orientations", "move_time", "hold_time", "profile"])
+    return config
+
+
+_DISTURBANCE_KEYS = {
+    "joint_torque": ["type", "torque", "during", "start", "stop", "ramp"],
+    "force": ["type", "link", "point", "force", "torque", "during", "start", "stop", "ramp"],
+}
+
+
+def parse_disturbance(data: object, path: str) -> DisturbanceConfig:
+    """One entry of ``disturbances``, at key path ``path`` (``"disturbances[0]"``).
+
+    Raises:
+        ConfigError: An unknown type, ``during`` with ``start``/``stop``, a window that ends before it starts,
+            or a missing ``torque``, ``link`` or ``force``.
+    """
+    s = Section(data, path)
+    kind = choice(s, "type", sorted(_DISTURBANCE_KEYS), "joint_torque")
+    during = s.take("during", str | None, None)
+    if during is not None and during not in ("holds", "always"):
+        raise ConfigError(f"{path}.during: {during!r} is not one of holds, always")
+    if during is not None and (s.has("start") or s.has("stop")):
+        raise ConfigError(f"{path}: give 'during' or 'start'/'stop', not both")
+    start = float(s.take("start", float, 0.0))
+    stop_raw = s.raw("stop", math.inf)
+    stop = math.inf if stop_raw == "inf" else float(convert(stop_raw, float, f"{path}.stop"))
+    if stop <= start:
+        raise ConfigError(f"{path}: stop ({stop} s) must be after start ({start} s)")
+    ramp = positive(s, "ramp", 0.0, "[s]", allow_zero=True)
+    torque = vector(s, "torque")
+    if kind == "joint_torque":
+        if torque is None:
+            raise ConfigError(f"{path}.torque: required for a joint_torque disturbance (one value per joint) [N m]")
+        config = DisturbanceConfig("joint_torque", torque=torque, during=during, start=start, stop=stop, ramp=ramp)
+    else:
+        link = s.take("link", str | None, None)
+        if link is None:
+            raise ConfigError(f"{path}.link: required for a force disturbance (the link pushed)")
+        point = vector(s, "point", (0.0, 0.0, 0.0))
+        force = vector(s, "force")
+        if force is None:
+            raise ConfigError(f"{path}.force: required for a force disturbance, [fx, fy, fz] in the world frame [N]")
+        for key, vec in (("point", point), ("force", force), ("torque", torque)):
+            if vec is not None and len(vec) != 3:
+                raise ConfigError(f"{path}.{key}: expected 3 numbers, got {len(vec)}")
+        assert point is not None
+        config = DisturbanceConfig(
+            "force",
+            torque=torque,
+            link=link,
+            point=point,
+            force=force,
+            during=during,
+            start=start,
+            stop=stop,
+            ramp=ramp,
+        )
+    s.finish(_DISTURBANCE_KEYS[kind])
+    return config
+
+
+def parse_simulation(data: object) -> SimulationConfig:
+    """The ``simulation`` section.
+
+    Raises:
+        ConfigError: A step or duration that is not > 0, an unknown integrator, bad torque limits, a mass
+            perturbation outside [0, 1), or noise levels that are not two finite numbers >= 0.
+    """
+    s = Section(data, "simulation")
+    dt = positive(s, "dt", 1e-3, "[s]")
+    physics_dt = positive(s, "physics_dt", dt, "[s]") if s.has("physics_dt") else None
+    duration_raw = s.raw("duration", "auto")
+    if duration_raw == "auto" or duration_raw is None:
+        duration = None
+    else:
+        duration = positive(s, "duration", 0.0, "[s] (or 'auto')")
+    limits_raw = s.raw("torque_limits", "none")
+    limits: str | tuple[float, ...] | None
+    if limits_raw in ("none", None):
+        limits = None
+    elif limits_raw == "urdf":
+        limits = "urdf"
+    else:
+        values: tuple[float, ...] = convert(limits_raw, tuple[float, ...], "simulation.torque_limits")
+        if any(not (v > 0) for v in values):
+            raise ConfigError(f"simulation.torque_limits: limits must be > 0 [N m], got {list(values)}")
+        limits = values
+    perturbation = float(s.take("plant_mass_perturbation", float, 0.0))
+    if not 0.0 <= perturbation < 1.0:
+        raise ConfigError(f"simulation.plant_mass_perturbation: must be in [0, 1) [-], got {perturbation}")
+    noise = s.take("measurement_noise", tuple[float, ...], (0.0, 0.0))
+    if len(noise) != 2:
+        raise ConfigError(
+            f"simulation.measurement_noise: expected 2 numbers [std of q in rad, std of v in rad/s], got {len(noise)}"
+        )
+    if not all(math.isfinite(x) and x >= 0 for x in noise):
+        raise ConfigError(f"simulation.measurement_noise: must be finite and >= 0 [rad, rad/s], got {list(noise)}")
+    config = SimulationConfig(
+        dt=dt,
+        physics_dt=physics_dt,
+        integrator=choice(s, "integrator", INTEGRATORS, "rk4"),
+        duration=duration,
+        torque_limits=limits,
+        plant_mass_scale=positive(s, "plant_mass_scale", 1.0, "[-]"),
+        max_speed=positive(s, "max_speed", 1e3, "[rad/s]"),
+        plant_mass_perturbation=perturbation,
+        measurement_noise=(float(noise[0]), float(noise[1])),
+        measurement_delay=count(s, "measurement_delay", "[control steps]"),
+        seed=count(s, "seed", "[-]"),
+    )
+    s.finish(_SIMULATION_KEYS)
+    return config
+
+
+_SIMULATION_KEYS = [
+    "dt",
+    "physics_dt",
+    "integrator",
+    "duration",
+    "torque_limits",
+    "plant_mass_scale",
+    "plant_mass_perturbation",
+    "max_speed",
+    "measurement_noise",
+    "measurement_delay",
+    "seed",
+]
