@@ -2,82 +2,28 @@
 
 :class:`Robot` is one of the few places where Pinocchio is touched: it owns the model, the visual geometry and one
 ``Data``, and hands out the dynamics terms of a state as a frozen :class:`Terms` object of plain NumPy arrays.
+Loading the model (:mod:`nsppc.model.loading`), the tasks (:mod:`nsppc.model.tasks`), the terms
+(:mod:`nsppc.model.terms`) and the inverse kinematics (:mod:`nsppc.model.ik`) live in modules of their own; the
+names other code imports from here (``Robot``, ``Terms``, ``TASKS``, ``TaskName``, ``as_task``) stay importable.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, cast, get_args
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from nsppc.errors import RobotModelError, URDFError, did_you_mean, list_choices
-from nsppc.model.urdf_check import validate_urdf
+from nsppc.errors import RobotModelError, list_choices
+from nsppc.model import ik, loading
+from nsppc.model.loading import EXAMPLE_DEFAULTS
+from nsppc.model.tasks import TASK_ROWS, TASKS, TaskName, as_task
+from nsppc.model.terms import FloatArray, PinocchioTerms, Terms
 
-TaskName = Literal["xy", "xyz", "pose"]
-TASKS: tuple[str, ...] = get_args(TaskName)
-#: The task's rows of the frame's 6 × nv Jacobian (linear rows first): always the first ``task_dim`` rows.
-_TASK_ROWS: dict[str, tuple[int, ...]] = {"xy": (0, 1), "xyz": (0, 1, 2), "pose": (0, 1, 2, 3, 4, 5)}
-#: ``(M, C, g, J6, J6dot, placement)`` of :meth:`Robot.pinocchio_terms`.
-PinocchioTerms = tuple[Any, Any, Any, Any, Any, Any]
-
-FloatArray = np.ndarray[Any, np.dtype[np.float64]]
-
-#: Defaults for :meth:`Robot.from_example`: name -> (end-effector frame, joints locked by default).
-EXAMPLE_DEFAULTS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "panda": ("panda_hand_tcp", ("panda_finger_joint1", "panda_finger_joint2")),
-}
-
-
-@dataclass(frozen=True, eq=False)
-class Terms:
-    """The dynamics and task terms of one state ``(q, v)``, all computed from the same state.
-
-    The dynamics follow the paper's convention ``M q̈ + C q̇ + g + τ_d = τ`` (eq. 1).
-
-    Attributes:
-        q: Joint configuration, shape ``(nq,)`` [rad or m].
-        v: Joint velocity, shape ``(nv,)`` [rad/s or m/s].
-        M: Joint-space inertia matrix, symmetric positive definite, ``(nv, nv)`` [kg m²].
-        Minv: Inverse of ``M``, ``(nv, nv)``.
-        C: Coriolis matrix with ``Ṁ = C + Cᵀ`` and ``C v`` the Coriolis and centrifugal torque, ``(nv, nv)``.
-        g: Gravity torque, ``(nv,)`` [N m].
-        J: Task Jacobian, the world-aligned rows of the task (linear rows, then angular for ``"pose"``),
-            ``(m, nv)``.
-        Jdot: Time derivative of ``J`` along ``v``, ``(m, nv)``.
-        Jdot_v: ``J̇ q̇``, the task acceleration at zero joint acceleration, ``(m,)``.
-        x: Task position: the end-effector position's task rows (``xy``: 2, ``xyz`` and ``pose``: 3) [m].
-        xdot: Task velocity ``J v`` (``pose``: linear then angular velocity, world-aligned), ``(m,)``.
-        position: End-effector position in the world frame, ``(3,)`` [m].
-        rotation: End-effector orientation in the world frame, ``(3, 3)``.
-    """
-
-    q: FloatArray
-    v: FloatArray
-    M: FloatArray
-    Minv: FloatArray
-    C: FloatArray
-    g: FloatArray
-    J: FloatArray
-    Jdot: FloatArray
-    Jdot_v: FloatArray
-    x: FloatArray
-    xdot: FloatArray
-    position: FloatArray
-    rotation: FloatArray
-
-
-def _as_vector(value: Sequence[float] | FloatArray, size: int, name: str) -> FloatArray:
-    array = np.asarray(value, dtype=float)
-    if array.shape != (size,):
-        raise RobotModelError(f"{name} must have {size} entries, got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise RobotModelError(f"{name} must be finite, got {array.tolist()}")
-    return array
+__all__ = ["EXAMPLE_DEFAULTS", "TASKS", "FloatArray", "PinocchioTerms", "Robot", "TaskName", "Terms", "as_task"]
 
 
 class Robot:
@@ -121,11 +67,11 @@ class Robot:
         self.source = source
         self.data = model.createData()
         self.frame_id: int = model.getFrameId(ee_frame)
-        self._rows = np.array(_TASK_ROWS[task])
+        self._rows = np.array(TASK_ROWS[task])
         self._position_rows = int(np.sum(self._rows < 3))
         #: Whether ``integrate(q, dq)`` is ``q + dq`` and ``difference(q0, q1)`` is ``q1 − q0`` (every joint revolute
         #: or prismatic with a bounded range; a continuous joint is a circle, a free joint is SE(3)).
-        self.is_vector_space = _is_vector_space(model)
+        self.is_vector_space = loading.is_vector_space(model)
         if self.task_dim >= model.nv:
             raise RobotModelError(
                 f"task {task!r} has dimension {self.task_dim} but {name} has only {model.nv} joints: "
@@ -162,16 +108,7 @@ class Robot:
             RobotModelError: An unknown frame, joint or task, or no redundancy.
         """
         urdf = Path(path)
-        validate_urdf(urdf)
-        try:
-            model = pin.buildModelFromUrdf(str(urdf))
-        except (ValueError, RuntimeError) as error:  # validate_urdf catches what we know; this is the rest
-            raise URDFError(f"{urdf}: Pinocchio could not build a model: {error}") from error
-        dirs = [str(d) for d in package_dirs] or [str(urdf.parent)]
-        try:
-            visual: pin.GeometryModel | None = pin.buildGeomFromUrdf(model, str(urdf), pin.VISUAL, package_dirs=dirs)
-        except (ValueError, RuntimeError):
-            visual = None  # meshes that cannot be found only cost the replay its geometry
+        model, visual = loading.load_urdf(urdf, package_dirs)
         return cls._assemble(urdf.stem, model, visual, ee_frame, task, locked_joints, gravity, str(urdf))
 
     @classmethod
@@ -198,21 +135,8 @@ class Robot:
         Raises:
             RobotModelError: Unknown example name, frame, joint or task, or no redundancy.
         """
-        import example_robot_data as erd
-
-        names = sorted(erd.robots_loader.ROBOTS)
-        if name not in names:
-            raise RobotModelError(
-                f"unknown example robot {name!r}{did_you_mean(name, names)}; "
-                f"examples include: {list_choices(names, 15)}"
-            )
-        default_frame, default_locked = EXAMPLE_DEFAULTS.get(name, (None, ()))
-        frame = ee_frame if ee_frame is not None else default_frame
-        if frame is None:
-            raise RobotModelError(f"example robot {name!r} has no default ee_frame: give one")
-        loaded = erd.load(name)
-        locked = tuple(locked_joints) if locked_joints is not None else default_locked
-        return cls._assemble(name, loaded.model, loaded.visual_model, frame, task, locked, gravity, f"example:{name}")
+        model, visual, frame, locked = loading.load_example(name, ee_frame, locked_joints)
+        return cls._assemble(name, model, visual, frame, task, locked, gravity, f"example:{name}")
 
     @classmethod
     def _assemble(
@@ -226,22 +150,7 @@ class Robot:
         gravity: Sequence[float] | None,
         source: str,
     ) -> Robot:
-        if locked_joints:
-            joint_names = [model.names[i] for i in range(1, model.njoints)]
-            ids = []
-            for joint in locked_joints:
-                if not model.existJointName(joint):
-                    raise RobotModelError(
-                        f"unknown joint to lock {joint!r} in {name}; joints: {list_choices(joint_names, 40)}"
-                    )
-                ids.append(model.getJointId(joint))
-            reference = pin.neutral(model)
-            if visual is not None:
-                model, visual = pin.buildReducedModel(model, visual, ids, reference)
-            else:
-                model = pin.buildReducedModel(model, ids, reference)
-        if gravity is not None:
-            model.gravity.linear = _as_vector(gravity, 3, "gravity")
+        model, visual = loading.reduce_model(name, model, visual, locked_joints, gravity)
         return cls(name, model, visual, ee_frame, task, source)
 
     def copy(self, mass_scale: float = 1.0, mass_scales: Sequence[float] | None = None) -> Robot:
@@ -260,30 +169,7 @@ class Robot:
             RobotModelError: A factor is not positive and finite, or ``mass_scales`` does not have one entry per
                 joint body.
         """
-        if not (np.isfinite(mass_scale) and mass_scale > 0):
-            raise RobotModelError(f"mass_scale must be a positive number, got {mass_scale}")
-        model = pin.Model(self.model)
-        bodies = model.njoints - 1
-        if mass_scales is None:
-            factors = np.full(bodies, float(mass_scale))
-        else:
-            try:
-                per_body = np.array(mass_scales, dtype=float)
-            except (TypeError, ValueError):
-                raise RobotModelError(f"mass_scales must be {bodies} positive numbers, got {mass_scales!r}") from None
-            if per_body.shape != (bodies,):
-                raise RobotModelError(
-                    f"mass_scales must have {bodies} entries (one per joint body of {self.name}), "
-                    f"got shape {per_body.shape}"
-                )
-            if not np.all(np.isfinite(per_body) & (per_body > 0)):
-                raise RobotModelError(f"mass_scales must be positive and finite, got {per_body.tolist()}")
-            factors = mass_scale * per_body
-        for i in range(1, model.njoints):
-            factor = float(factors[i - 1])
-            if factor != 1.0:
-                inertia = model.inertias[i]
-                model.inertias[i] = pin.Inertia(inertia.mass * factor, inertia.lever.copy(), inertia.inertia * factor)
+        model = loading.scale_masses(self.model, self.name, mass_scale, mass_scales)
         visual = self.visual_model.copy() if self.visual_model is not None else None
         return Robot(self.name, model, visual, self.ee_frame, self.task, self.source)
 
@@ -385,50 +271,22 @@ class Robot:
         Raises:
             RobotModelError: The target is not reached (for example out of the arm's reach).
         """
-        from nsppc.control.so3 import log3
-
-        q = self.neutral() if q_guess is None else np.array(q_guess, dtype=float)
-        target = np.asarray(x, dtype=float)
-        k = int(np.sum(self._rows < 3))
-        if target.shape != (k,):
-            raise RobotModelError(f"IK target must have {k} entries for task {self.task!r}, got {target.shape}")
-        if self.task == "pose" and rotation is None:
-            rotation = self.ee_pose(q)[1]
-        error_norm = np.inf
-        for _ in range(max_iterations):
-            position, R = self.ee_pose(q)
-            error = position[self._rows[self._rows < 3]] - target
-            if rotation is not None:
-                error = np.concatenate([error, log3(R @ rotation.T)])
-            error_norm = float(np.linalg.norm(error))
-            if error_norm < tolerance:
-                return q
-            J = self.task_jacobian(q)
-            step = J.T @ np.linalg.solve(J @ J.T + 1e-8 * np.eye(len(error)), error)
-            q = self.integrate(q, -step)
-        raise RobotModelError(
-            f"IK did not reach x={target.tolist()} for {self.name} (error {error_norm:.3g} after "
-            f"{max_iterations} iterations): the target may be out of reach"
-        )
+        return ik.solve_ik(self, x, q_guess, rotation, tolerance, max_iterations)
 
     # ------------------------------------------------------------------ dynamics terms
 
     def dynamics_terms(self, q: FloatArray, v: FloatArray) -> tuple[Any, Any, Any]:
         """The dynamics passes of one state, the control step's input: ``(M, C, g)``.
 
-        ``computeCoriolisMatrix`` (``C``, with ``Ṁ = C + Cᵀ``), ``crba`` (``M``) and ``computeGeneralizedGravity``
-        (``g``; ``C q̇ + g`` is ``C`` times ``q̇`` plus it, cheaper than ``nonLinearEffects``): on the Panda about
-        1.5 µs cheaper than ``computeAllTerms`` and ``computeCoriolisMatrix`` (``getCoriolisMatrix`` after
-        ``computeAllTerms`` is not the Coriolis matrix). No inverse of ``M``: the control step factorizes it (a
-        Cholesky factor is cheaper than ``computeMinverse`` and serves every product it needs).
-
-        ``crba`` runs in Pinocchio's world convention: the same matrix, in half the time on a 50-joint chain
-        (15.0 → 7.4 µs; 20 joints 3.0 → 2.3 µs) for 0.08 µs more on the planar arm and the Panda (measured).
+        ``computeCoriolisMatrix`` (``C``, with ``Ṁ = C + Cᵀ``), ``crba`` (``M``, in Pinocchio's world convention:
+        the same matrix) and ``computeGeneralizedGravity`` (``g``; the bias ``C q̇ + g`` is formed from these,
+        without ``nonLinearEffects``). ``getCoriolisMatrix`` after ``computeAllTerms`` is not the Coriolis matrix,
+        hence the separate pass. No inverse of ``M``: the control step factorizes it. The README's speed section
+        has what each choice saves.
 
         The passes also leave in ``Data`` the joint Jacobians, their time variation and the joint placements of
         ``(q, v)``: :meth:`frame_views` reads them there, and :func:`nsppc.control.frame.frame_kernel` turns them
-        into the
-        end-effector frame's terms (1.1 µs less than Pinocchio's three frame getters on the planar arm).
+        into the end-effector frame's terms.
 
         Args:
             q: Configuration ``(nq,)``.
@@ -536,26 +394,3 @@ class Robot:
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nv={self.nv}, ee_frame={self.ee_frame!r}, task={self.task!r})"
 
-
-def _is_vector_space(model: pin.Model) -> bool:
-    """Whether ``pin.integrate(model, q, dq)`` is ``q + dq`` (checked on random vectors)."""
-    if model.nq != model.nv:
-        return False
-    rng = np.random.default_rng(0)
-    for _ in range(3):
-        q = rng.uniform(-1.0, 1.0, model.nq)
-        dq = rng.uniform(-1.0, 1.0, model.nv)
-        if not np.array_equal(pin.integrate(model, q, dq), q + dq):
-            return False
-    return True
-
-
-def as_task(task: str) -> TaskName:
-    """Check a task name and return it typed.
-
-    Raises:
-        RobotModelError: The name is not one of ``"xy"``, ``"xyz"``, ``"pose"``.
-    """
-    if task not in TASKS:
-        raise RobotModelError(f"unknown task {task!r}; choose one of {list_choices(TASKS)}")
-    return cast(TaskName, task)
