@@ -56,7 +56,7 @@ class Diagnostics(Mapping[str, "FloatArray | float"]):
 class Command(NamedTuple):
     """What a controller returns for one measured state (an immutable record).
 
-    A named tuple rather than a frozen dataclass: it is built at every control step, and costs half as much.
+    A named tuple rather than a frozen dataclass: it is built at every control step, and is the cheaper to build.
 
     Attributes:
         tau: Joint torque to apply, shape ``(nv,)`` [N m].

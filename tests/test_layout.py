@@ -1,0 +1,179 @@
+"""The package's layout (issue 14): no import cycle, modules under 400 lines, Pinocchio only where it belongs."""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT
+
+SOURCE = ROOT / "src"
+PACKAGE = SOURCE / "nsppc"
+MAX_LINES = 400
+
+#: Modules still over MAX_LINES: being split in issue 14 (by their owners). Nothing else may grow past it.
+TOO_LONG_FOR_NOW: frozenset[str] = frozenset(
+    {
+        "nsppc/control/law.py",
+        "nsppc/control/ppc.py",
+        "nsppc/sim/simulator.py",
+        "nsppc/sim/disturbances.py",
+        "nsppc/viz/replay.py",
+        "nsppc/metrics.py",
+    }
+)
+
+#: Sub-packages that may import Pinocchio (or example-robot-data, which loads Pinocchio models).
+PINOCCHIO_PACKAGES: tuple[str, ...] = ("nsppc/model/", "nsppc/sim/", "nsppc/viz/")
+#: Modules outside them that may: the speed benchmark times Pinocchio's own calls (its floor) against the step.
+PINOCCHIO_ALSO: frozenset[str] = frozenset({"nsppc/bench/speed.py", "nsppc/bench/floors.py"})
+PINOCCHIO_MODULES: tuple[str, ...] = ("pinocchio", "example_robot_data")
+
+
+def module_files(source: Path = SOURCE, package: str = "nsppc") -> dict[str, Path]:
+    """Dotted module name -> file, for every module of ``package`` under ``source`` (a package by its ``__init__``)."""
+    modules = {}
+    for file in sorted((source / package).rglob("*.py")):
+        parts = list(file.relative_to(source).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        modules[".".join(parts)] = file
+    return modules
+
+
+def _is_type_checking(node: ast.stmt) -> bool:
+    return isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
+
+
+def _module_level(body: list[ast.stmt]) -> Iterator[ast.stmt]:
+    """The statements run at import: the body, and the branches of its ``if`` and ``try`` (not ``TYPE_CHECKING``)."""
+    for node in body:
+        if _is_type_checking(node):
+            continue
+        yield node
+        if isinstance(node, ast.If):
+            yield from _module_level(node.body + node.orelse)
+        elif isinstance(node, ast.Try):
+            yield from _module_level(node.body + node.orelse + node.finalbody)
+            for handler in node.handlers:
+                yield from _module_level(handler.body)
+
+
+def imported_modules(name: str, file: Path, modules: Mapping[str, Path], everywhere: bool = False) -> set[str]:
+    """The modules of ``modules`` that module ``name`` imports at import time (with ``everywhere``, also in functions).
+
+    ``from package import sub`` counts as an import of ``package.sub`` when that is a module, else of ``package``.
+    """
+    tree = ast.parse(file.read_text(encoding="utf-8"))
+    nodes = list(ast.walk(tree)) if everywhere else list(_module_level(tree.body))
+    package = name if file.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str] = set()
+    for node in nodes:
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                origin = ".".join(base + ([node.module] if node.module else []))
+            else:
+                origin = node.module or ""
+            for alias in node.names:
+                sub = f"{origin}.{alias.name}"
+                found.add(sub if sub in modules else origin)
+    return {module for module in found if module in modules and module != name}
+
+
+def import_graph(modules: Mapping[str, Path], everywhere: bool = False) -> dict[str, set[str]]:
+    """Module -> the package modules it imports."""
+    return {name: imported_modules(name, file, modules, everywhere) for name, file in modules.items()}
+
+
+def cycles(graph: Mapping[str, set[str]]) -> list[list[str]]:
+    """The import cycles of ``graph``: its strongly connected components of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found: list[list[str]] = []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        for other in sorted(graph.get(node, ())):
+            if other not in index:
+                visit(other)
+                low[node] = min(low[node], low[other])
+            elif other in stack:
+                low[node] = min(low[node], index[other])
+        if low[node] == index[node]:
+            component = []
+            while True:
+                member = stack.pop()
+                component.append(member)
+                if member == node:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return found
+
+
+def relative(file: Path) -> str:
+    return file.relative_to(SOURCE).as_posix()
+
+
+def test_the_cycle_finder_finds_a_cycle_through_a_package_and_ignores_type_checking(tmp_path: Path) -> None:
+    package = tmp_path / "pkg"
+    (package / "sub").mkdir(parents=True)
+    (package / "__init__.py").write_text("")
+    (package / "sub" / "__init__.py").write_text("from pkg.sub import a  # registers a\n")
+    (package / "sub" / "a.py").write_text("from pkg import b\n")
+    (package / "b.py").write_text("import math\ntry:\n    from pkg.sub import a\nexcept ImportError:\n    pass\n")
+    (package / "c.py").write_text(
+        "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from pkg import d\n"
+        "def f():\n    from pkg import d\n"
+    )
+    (package / "d.py").write_text("from . import c\n")
+    modules = module_files(tmp_path, "pkg")
+    assert cycles(import_graph(modules)) == [["pkg.b", "pkg.sub.a"]]
+    assert cycles(import_graph(modules, everywhere=True)) == [["pkg.b", "pkg.sub.a"], ["pkg.c", "pkg.d"]]
+
+
+def test_no_import_cycle_among_the_package_modules() -> None:
+    graph = import_graph(module_files())
+    assert "nsppc.model.robot" in graph["nsppc.control.ppc"]  # the graph sees the imports
+    assert cycles(graph) == []
+
+
+def test_no_module_is_over_400_lines_except_those_being_split() -> None:
+    lengths = {relative(file): len(file.read_text(encoding="utf-8").splitlines()) for file in PACKAGE.rglob("*.py")}
+    assert "nsppc/model/robot.py" in lengths
+    too_long = {path: count for path, count in sorted(lengths.items()) if count > MAX_LINES}
+    assert set(too_long) <= TOO_LONG_FOR_NOW, f"modules over {MAX_LINES} lines: {too_long}"
+
+
+def imports_pinocchio(file: Path) -> bool:
+    """Whether ``file`` imports Pinocchio or example-robot-data anywhere (module level or in a function)."""
+    tree = ast.parse(file.read_text(encoding="utf-8"))
+    imported = [alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names]
+    imported += [node.module or "" for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)]
+    return any(name.split(".")[0] in PINOCCHIO_MODULES for name in imported)
+
+
+def test_the_pinocchio_check_sees_an_import() -> None:
+    assert imports_pinocchio(PACKAGE / "model" / "robot.py")
+    assert imports_pinocchio(PACKAGE / "model" / "loading.py")  # example_robot_data, inside a function
+    assert not imports_pinocchio(PACKAGE / "control" / "pid.py")
+
+
+@pytest.mark.parametrize("file", sorted(PACKAGE.rglob("*.py")), ids=relative)
+def test_pinocchio_is_imported_only_by_the_model_the_simulator_and_the_viewer(file: Path) -> None:
+    path = relative(file)
+    if path.startswith(PINOCCHIO_PACKAGES) or path in PINOCCHIO_ALSO:
+        return
+    assert not imports_pinocchio(file), f"{path} imports Pinocchio outside {PINOCCHIO_PACKAGES}"
