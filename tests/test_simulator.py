@@ -16,7 +16,7 @@ from nsppc.atomic import atomic_open, atomic_write_bytes
 from nsppc.control.protocol import Command, Controller, Diagnostics
 from nsppc.errors import SimulationDiverged, SimulationError
 from nsppc.model.robot import Robot
-from nsppc.sim.disturbances import Disturbance, JointTorque, PointForce, Window
+from nsppc.sim.disturbances import BoundDisturbances, Disturbance, JointTorque, PointForce, Window, bind_disturbances
 from nsppc.sim.simlog import SimLog
 from nsppc.sim.simulator import Simulator
 
@@ -446,15 +446,23 @@ def test_settings_are_fixed_at_construction(planar: Robot) -> None:
 
 
 @pytest.mark.parametrize("physics_dt", [0.005, 0.0025])
-def test_direct_rk4_equals_rk4_through_the_acceleration(planar: Robot, physics_dt: float) -> None:
-    # Without point forces RK4 calls aba itself, with the stage torques formed once (the first one in the log
-    # kernel); through _acceleration every stage forms its own: the same numbers.
+def test_shared_stage_torques_equal_torques_formed_at_every_stage(
+    planar: Robot, physics_dt: float, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # RK4 forms the stage torques once per sub-step (the same array while the joint torque is steady; a run hands
+    # in the first one, formed in its log kernel); a physics whose disturbances give a fresh array for every stage
+    # time, as if each stage formed its own torque: the same numbers.
     disturbances = [JointTorque(np.array([1.0, -2.0, 0.5]), Window(0.1, 0.3, ramp=0.05)),
                     JointTorque(np.array([0.0, 3.0, 0.0]), Window(0.2, 0.35))]  # fmt: skip
     direct = Simulator(planar, dt=0.005, physics_dt=physics_dt, disturbances=disturbances)
-    general = Simulator(planar, dt=0.005, physics_dt=physics_dt, disturbances=disturbances)
-    assert direct._physics != direct._rk4_physics
-    general._physics = general._rk4_physics
+    fresh = bind_disturbances(disturbances, planar)
+
+    def every_stage(self: BoundDisturbances, t: float, h: float) -> tuple[np.ndarray, ...]:
+        return tuple(fresh.joint_torque(s).copy() for s in (t, t + 0.5 * h, t + h))
+
+    with monkeypatch.context() as patch:
+        patch.setattr(BoundDisturbances, "joint_torques", every_stage)
+        general = Simulator(planar, dt=0.005, physics_dt=physics_dt, disturbances=disturbances)
     q0, v0 = np.array([0.2, -0.4, 0.6]), np.array([1.0, 0.5, -1.0])
     a, b = direct.run(zero(3), q0, v0, duration=0.5), general.run(zero(3), q0, v0, duration=0.5)
     np.testing.assert_array_equal(a.q, b.q)
@@ -470,6 +478,11 @@ def test_direct_rk4_equals_rk4_through_the_acceleration(planar: Robot, physics_d
     for state in (second, other):
         np.testing.assert_array_equal(first[0], state[0])
         np.testing.assert_array_equal(first[1], state[1])
+    # a run (first stage torque from the log kernel) and steps (each forms its own) agree
+    q, v = q0, v0
+    for k in range(len(a)):
+        np.testing.assert_array_equal(a.q[k], q)
+        q, v = direct.step(q, v, np.zeros(3), float(a.t[k]))
 
 
 # ---------------------------------------------------------------------- logs and atomic files
@@ -620,6 +633,13 @@ def test_every_arm_simulates_random_torques(arm: tuple[str, Any]) -> None:
     assert np.abs(log.q - q0).max() > 1e-3  # it moved
 
 
+def as_manifold(sim: Simulator) -> None:
+    """Make ``sim`` integrate with ``pin.integrate`` as on a configuration space that is not a vector space."""
+    sim._vector_space = False
+    sim._bind()
+    assert not sim._physics.vector_space
+
+
 @pytest.mark.parametrize("integrator", ["rk4", "euler"])
 def test_vector_space_physics_equals_the_manifold_physics(planar: Robot, integrator: str) -> None:
     # On an arm of revolute joints pin.integrate is q + dq, and the simulator does the stage arithmetic itself;
@@ -627,8 +647,8 @@ def test_vector_space_physics_equals_the_manifold_physics(planar: Robot, integra
     disturbances = [JointTorque(np.array([1.0, -2.0, 0.5]), Window(0.1, 0.3, ramp=0.05))]
     fast = Simulator(planar, dt=0.005, physics_dt=0.0025, integrator=integrator, disturbances=disturbances)
     general = Simulator(planar, dt=0.005, physics_dt=0.0025, integrator=integrator, disturbances=disturbances)
-    assert fast._vector_space and fast._physics != fast._manifold_physics
-    general._physics = general._manifold_physics
+    assert fast._vector_space and fast._physics.vector_space
+    as_manifold(general)
     q0, v0 = np.array([0.2, -0.4, 0.6]), np.array([1.0, 0.5, -1.0])
     a = fast.run(zero(3), q0, v0, duration=0.5)
     b = general.run(zero(3), q0, v0, duration=0.5)
@@ -648,7 +668,7 @@ def test_logged_task_position_is_that_of_the_logged_configuration(
         disturbances.append(PointForce("link3", [0.2, 0.0, 0.0], [0.0, 30.0, 0.0], window=Window(0.1, 0.3)))
     sim = Simulator(planar, dt=0.01, physics_dt=0.005, integrator=integrator, disturbances=disturbances)  # type: ignore[arg-type]
     if not vector_space:
-        sim._physics = sim._manifold_physics
+        as_manifold(sim)
     log = sim.run(zero(3), np.array([0.2, -0.4, 0.6]), np.array([1.0, 0.5, -1.0]), duration=0.4)
     assert np.ptp(log.x, axis=0).min() > 1e-2  # it moved
     np.testing.assert_allclose(log.x, np.array([planar.task_position(q) for q in log.q]), rtol=0, atol=1e-14)
@@ -667,7 +687,7 @@ def test_a_continuous_joint_is_not_a_vector_space(tmp_path: Path) -> None:
     robot = continuous_planar(tmp_path)
     assert robot.nq == robot.nv + 1
     simulator = Simulator(robot, dt=0.01)
-    assert not simulator._vector_space and simulator._physics == simulator._manifold_physics
+    assert not simulator._vector_space and not simulator._physics.vector_space
     log = simulator.run(zero(3), pin.neutral(robot.model), np.array([0.5, 0.0, 0.0]), duration=0.1)
     assert np.all(np.isfinite(log.q))
 

@@ -7,8 +7,9 @@ Two kinds, which compose (a simulator takes any number of them, and their effect
 - :class:`PointForce`: a physical force (and torque) fixed in the world, applied at a point fixed on a link.
   It enters the dynamics through Pinocchio's external forces, and is equivalent to ``τ_d = −J_pᵀF − J_ωᵀN``.
 
-Each has a time profile, :class:`Window` (one interval) or :class:`Windows` (several, for example "during the
-holds"), giving a scale in ``[0, 1]`` with optional smooth ramps.
+Each has a time profile, :class:`~nsppc.sim.windows.Window` (one interval) or :class:`~nsppc.sim.windows.Windows`
+(several, for example "during the holds"), giving a scale in ``[0, 1]`` with optional smooth ramps (defined in
+:mod:`nsppc.sim.windows`, and importable from here).
 
 The dataclasses do not know the robot: :func:`bind_disturbances` checks them against one (link names, vector
 lengths) and gives a :class:`BoundDisturbances` that evaluates them quickly during a simulation.
@@ -17,7 +18,6 @@ lengths) and gives a :class:`BoundDisturbances` that evaluates them quickly duri
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -26,6 +26,8 @@ import numpy as np
 import pinocchio as pin
 
 from nsppc.errors import SimulationError, list_choices
+from nsppc.sim.forces import BoundForce, PointForceTerms
+from nsppc.sim.windows import Profile, Window, Windows
 
 if TYPE_CHECKING:
     from nsppc.model.robot import Robot
@@ -42,163 +44,8 @@ __all__ = [
 ]
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
-
-
-def _check_time(value: float, name: str, owner: str, allow_inf: bool = False) -> float:
-    if not isinstance(value, numbers.Real) or isinstance(value, bool):
-        raise SimulationError(f"{owner}: {name} must be a number [s], got {value!r}")
-    number = float(value)
-    if math.isnan(number) or (math.isinf(number) and not (allow_inf and number > 0)):
-        allowed = "finite or +inf" if allow_inf else "finite"
-        raise SimulationError(f"{owner}: {name} must be {allowed} [s], got {number}")
-    return number
-
-
-def _rise(u: float) -> float:
-    """Cosine ramp from 0 at ``u <= 0`` to 1 at ``u >= 1`` (C¹: zero slope at both ends)."""
-    if u <= 0.0:
-        return 0.0
-    if u >= 1.0:
-        return 1.0
-    return 0.5 - 0.5 * math.cos(math.pi * u)
-
-
-@dataclass(frozen=True)
-class Window:
-    """One time interval ``[start, stop)`` with optional smooth edges.
-
-    The scale is 0 outside the interval and 1 inside; with ``ramp > 0`` it rises smoothly (a cosine ramp)
-    over the ``ramp`` seconds after ``start`` and falls over the ``ramp`` seconds before ``stop``. If the
-    interval is shorter than two ramps, the two edges meet and the scale peaks below 1.
-
-    Attributes:
-        start: Start of the interval [s] (finite).
-        stop: End of the interval [s] (``inf``: never ends).
-        ramp: Duration of each smooth edge [s] (0: a step).
-    """
-
-    start: float = 0.0
-    stop: float = math.inf
-    ramp: float = 0.0
-
-    def __post_init__(self) -> None:
-        """Check the times.
-
-        Raises:
-            SimulationError: A time is not a number, ``start`` or ``ramp`` is not finite, ``stop < start`` or
-                ``ramp < 0``.
-        """
-        start = _check_time(self.start, "start", "Window")
-        stop = _check_time(self.stop, "stop", "Window", allow_inf=True)
-        ramp = _check_time(self.ramp, "ramp", "Window")
-        if stop < start:
-            raise SimulationError(f"Window: stop ({stop} s) is before start ({start} s)")
-        if ramp < 0:
-            raise SimulationError(f"Window: ramp must be >= 0 [s], got {ramp}")
-        object.__setattr__(self, "start", start)
-        object.__setattr__(self, "stop", stop)
-        object.__setattr__(self, "ramp", ramp)
-
-    def scale(self, t: float) -> float:
-        """The scale in ``[0, 1]`` at time ``t`` [s]."""
-        if t < self.start or t >= self.stop:
-            return 0.0
-        ramp = self.ramp
-        if ramp <= 0.0:
-            return 1.0
-        rise = _rise((t - self.start) / ramp)
-        fall = 1.0 if math.isinf(self.stop) else _rise((self.stop - t) / ramp)
-        return min(rise, fall)
-
-    def steady_span(self, t: float) -> tuple[float, float]:
-        """The interval ``[lo, hi)`` around ``t`` [s] on which the scale keeps its value at ``t``.
-
-        Returns:
-            ``(lo, hi)`` with ``lo <= t < hi``, or ``(t, t)`` on a ramp (the scale changes at once).
-        """
-        if t < self.start:
-            return -math.inf, self.start
-        if t >= self.stop:
-            return self.stop, math.inf
-        if self.ramp <= 0.0:
-            return self.start, self.stop
-        lo, hi = self.start + self.ramp, self.stop - self.ramp  # the plateau (empty if the edges meet)
-        return (lo, hi) if lo <= t < hi else (t, t)
-
-
-@dataclass(frozen=True)
-class Windows:
-    """Several time intervals sharing one ramp; the scale is the largest of the intervals' scales.
-
-    Attributes:
-        intervals: ``(start, stop)`` pairs [s], each as for :class:`Window`.
-        ramp: Duration of each smooth edge [s].
-    """
-
-    intervals: tuple[tuple[float, float], ...]
-    ramp: float = 0.0
-
-    def __post_init__(self) -> None:
-        """Check every interval and turn the intervals into a tuple of pairs of floats.
-
-        Raises:
-            SimulationError: An interval is not a pair, or is not valid as a :class:`Window`.
-        """
-        pairs: list[tuple[float, float]] = []
-        windows: list[Window] = []
-        try:
-            items = list(self.intervals)
-        except TypeError:
-            raise SimulationError(f"Windows: intervals must be (start, stop) pairs, got {self.intervals!r}") from None
-        for index, interval in enumerate(items):
-            try:
-                start, stop = interval
-            except (TypeError, ValueError):
-                raise SimulationError(
-                    f"Windows: interval {index} must be a (start, stop) pair [s], got {interval!r}"
-                ) from None
-            try:
-                window = Window(start, stop, self.ramp)
-            except SimulationError as error:
-                raise SimulationError(f"Windows: interval {index}: {error}") from None
-            windows.append(window)
-            pairs.append((window.start, window.stop))
-        object.__setattr__(self, "intervals", tuple(pairs))
-        object.__setattr__(self, "ramp", float(self.ramp))
-        object.__setattr__(self, "_windows", tuple(windows))
-
-    @property
-    def windows(self) -> tuple[Window, ...]:
-        """The intervals as :class:`Window` objects."""
-        windows: tuple[Window, ...] = self.__dict__["_windows"]
-        return windows
-
-    def scale(self, t: float) -> float:
-        """The scale in ``[0, 1]`` at time ``t`` [s] (0 if there are no intervals)."""
-        best = 0.0
-        for index, (start, stop) in enumerate(self.intervals):  # asked at every physics stage: test t first
-            if start <= t < stop:
-                if self.ramp <= 0.0:
-                    return 1.0
-                best = max(best, self.windows[index].scale(t))
-        return best
-
-    def steady_span(self, t: float) -> tuple[float, float]:
-        """The interval ``[lo, hi)`` around ``t`` [s] on which the scale keeps its value at ``t``.
-
-        The scale is the largest of the intervals' scales, so it is steady where all of them are.
-
-        Returns:
-            ``(lo, hi)`` with ``lo <= t < hi``, or ``(t, t)`` on a ramp.
-        """
-        lo, hi = -math.inf, math.inf
-        for window in self.windows:
-            start, stop = window.steady_span(t)
-            lo, hi = max(lo, start), min(hi, stop)
-        return (lo, hi) if lo <= t < hi else (t, t)
-
-
-Profile = Window | Windows
+#: The default profile: acts at all times from t = 0.
+_ALWAYS = Window()
 
 
 def _vector(value: object, owner: str, name: str, size: int | None, unit: str) -> FloatArray:
@@ -232,7 +79,7 @@ class JointTorque:
     """
 
     torque: FloatArray | Sequence[float]
-    window: Profile = Window()
+    window: Profile = _ALWAYS
 
     def __post_init__(self) -> None:
         """Check the values that do not depend on the robot.
@@ -263,7 +110,7 @@ class PointForce:
     point: FloatArray | Sequence[float]
     force: FloatArray | Sequence[float]
     torque: FloatArray | Sequence[float] = (0.0, 0.0, 0.0)
-    window: Profile = Window()
+    window: Profile = _ALWAYS
 
     def __post_init__(self) -> None:
         """Check the values that do not depend on the robot.
@@ -281,15 +128,6 @@ class PointForce:
 
 
 Disturbance = JointTorque | PointForce
-
-
-@dataclass(frozen=True, eq=False)
-class _BoundForce:
-    joint: int  # parent joint of the link's body frame
-    point: FloatArray  # the application point in the joint's frame [m]
-    force: FloatArray  # world [N]
-    torque: FloatArray  # world [N m]
-    window: Profile
 
 
 class BoundDisturbances:
@@ -312,7 +150,7 @@ class BoundDisturbances:
         nv: int,
         njoints: int,
         torques: tuple[tuple[FloatArray, Profile], ...],
-        forces: tuple[_BoundForce, ...],
+        forces: tuple[BoundForce, ...],
     ) -> None:
         self.disturbances = disturbances
         self.nv = nv
@@ -335,8 +173,7 @@ class BoundDisturbances:
         """Sum of the :class:`JointTorque` disturbances at time ``t`` [s], ``(nv,)`` [N m] (do not modify it).
 
         The value is kept with the time span on which it holds (``steady_span`` of the windows: between two
-        edges of step windows, or on a plateau), and with its time: a run asks for it at every physics stage
-        (about 0.5 µs each on the planar arm when evaluated anew, 0.06 µs when kept).
+        edges of step windows, or on a plateau), and with its time: a run asks for it at every physics stage.
         """
         lo, hi = self._steady
         if lo <= t < hi or t == self._joint_torque_time:
@@ -426,6 +263,15 @@ class BoundDisturbances:
         fext = self.external_forces(data, t) if self.has_forces else None
         return tau_joint, fext
 
+    def point_force_terms(self, model: pin.Model, data: pin.Data) -> PointForceTerms:
+        """The point forces bound to one ``Data``, for evaluation at every physics stage (see :mod:`~nsppc.sim.forces`).
+
+        Args:
+            model: The Pinocchio model the disturbances were bound to.
+            data: The ``Data`` whose joint placements the terms will read (they hold live views into it).
+        """
+        return PointForceTerms(self._forces, model, data)
+
     def equivalent_torque(self, model: pin.Model, data: pin.Data, q: FloatArray, t: float) -> FloatArray:
         """The total disturbance in the paper's convention, ``τ_d = τ_joint − Σ J_pᵀF − Σ J_ωᵀN`` [N m].
 
@@ -437,20 +283,11 @@ class BoundDisturbances:
 
         Returns:
             ``τ_d``, shape ``(nv,)``: the joint torque that, subtracted from the applied torque, has the same
-            effect as all the disturbances at ``(q, t)``.
+            effect as all the disturbances at ``(q, t)`` (a new array).
         """
-        tau_d = self.joint_torque(t)
-        if not any(force.joint > 0 and force.window.scale(t) != 0.0 for force in self._forces):
-            return tau_d.copy()
-        tau_d = tau_d.copy()
-        pin.computeJointJacobians(model, data, q)  # also the joint placements oMi
-        wrenches = self.local_wrenches(data, t)
-        if wrenches is None:  # pragma: no cover - excluded by the check above
-            return tau_d
-        for joint in self._joints:
-            jacobian = pin.getJointJacobian(model, data, joint, pin.LOCAL)
-            tau_d -= jacobian.T @ wrenches[joint]
-        return tau_d
+        if not self.has_forces:
+            return self.joint_torque(t).copy()
+        return self.point_force_terms(model, data).equivalent_torque(q, self.joint_torque(t), t)
 
 
 def bind_disturbances(disturbances: Sequence[Disturbance], robot: Robot) -> BoundDisturbances:
@@ -472,7 +309,7 @@ def bind_disturbances(disturbances: Sequence[Disturbance], robot: Robot) -> Boun
     nv = int(model.nv)
     items = tuple(disturbances)
     torques: list[tuple[FloatArray, Profile]] = []
-    forces: list[_BoundForce] = []
+    forces: list[BoundForce] = []
     links = robot.link_names
     for index, disturbance in enumerate(items):
         if isinstance(disturbance, JointTorque):
@@ -492,7 +329,7 @@ def bind_disturbances(disturbances: Sequence[Disturbance], robot: Robot) -> Boun
             frame = model.frames[model.getFrameId(disturbance.link, pin.FrameType.BODY)]
             point_in_joint = np.asarray(frame.placement.act(np.asarray(disturbance.point, dtype=float)))
             forces.append(
-                _BoundForce(
+                BoundForce(
                     joint=int(frame.parentJoint),
                     point=np.array(point_in_joint, dtype=float),
                     force=np.asarray(disturbance.force, dtype=float),
