@@ -53,7 +53,7 @@ def closed_loop_residuals(robot: Robot, q0: np.ndarray, reference: Setpoints, se
         return z, xi, slope, rho, dec, qq
 
     h = 1e-6
-    z, xi, slope, rho, dec, _ = evaluate(0.0, controller.basis._previous)
+    z, xi, slope, rho, dec, _ = evaluate(0.0, controller.null_space_basis)
     zp, xip, _, _, decp, _ = evaluate(h, dec.Z)
     zm, xim, _, _, decm, _ = evaluate(-h, dec.Z)
     z_dot, xi_dot, lam_dot = (zp - zm) / (2 * h), (xip - xim) / (2 * h), (decp.lam - decm.lam) / (2 * h)

@@ -23,14 +23,14 @@ from typing import Any
 
 import numpy as np
 
-from nsppc.control.linalg import inline_kernel
+from nsppc.control.linalg import kernel
 
 __all__ = ["frame_kernel"]
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
 
-@inline_kernel
+@kernel
 def frame_kernel(
     joint_J: FloatArray,
     joint_Jdot: FloatArray,

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from nsppc.control.linalg import inline_kernel
+from nsppc.control.linalg import kernel
 from nsppc.errors import FunnelError
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
@@ -123,7 +123,7 @@ def _per_component(value: float | tuple[float, ...], m: int, name: str) -> Float
     return array
 
 
-@inline_kernel
+@kernel
 def rho_kernel(
     t: float,
     t0: float,
@@ -143,7 +143,7 @@ def rho_kernel(
         rho_ddot[i] = decay * decay * f
 
 
-@inline_kernel
+@kernel
 def transform_kernel(
     e: FloatArray,
     rho: FloatArray,
@@ -175,7 +175,7 @@ def transform_kernel(
     return inside
 
 
-@inline_kernel
+@kernel
 def bounds_kernel(sign: FloatArray, delta: float, rho: FloatArray, lower: FloatArray, upper: FloatArray) -> None:
     """Lower and upper bounds on the error for half-widths ``rho`` ``(K, m)`` into ``lower``, ``upper``."""
     for k in range(rho.shape[0]):

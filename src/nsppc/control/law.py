@@ -1,26 +1,25 @@
-"""The PPC control step as one compiled kernel on the arrays it is handed (see :mod:`nsppc.control.ppc`).
+"""The PPC control step: ``docs/derivation.md`` §4–§6, in the joint-space form of §12, compiled.
 
-:func:`control_step` runs everything after the Pinocchio passes: the end-effector frame's terms
-(:mod:`nsppc.control.frame`), the task error, the funnel, the null-space basis, the decomposition, the observer, the torque
-and the diagnostics. It is the only implementation of the control law (``docs/derivation.md`` §12 derives the form
-used here); :class:`nsppc.control.ppc.PPCController` owns the state and calls it.
+:func:`control_step` is the only implementation of the control law. It reads in the order of the derivation:
 
-The null space is handled in joint space, without r × r matrices. With ``Q₁`` an orthonormal basis of the row space
-of ``J_e`` (from the QR factorization ``J_eᵀ = Q₁ R`` that also gives ``Z``), the null-space projected inverse
-inertia is
+1. the end-effector frame's terms and the task error ``e``, ``ė``, ``J_e``, ``J̇_e``, ``b`` (§1);
+2. the funnel ``ρ`` (eq. 19) and the transformed error ``ξ``, ``L̇`` (eqs. 22–24);
+3. ``ė_d`` and ``z`` (eqs. 25, 28);
+4. the null-space basis ``Z`` and the decomposition ``Mx``, ``J#`` (eqs. 6–10, §12), damped near singularities (§8);
+5. the observer ``τ̂`` (eq. 31 or the momentum observer, §5);
+6. the task force ``f = Mx (ë_c − b)`` (eq. 26 corrected);
+7. the null-space torque ``M Z (λ̇_c − Ż# q̇)`` (eq. 32 corrected, in joint space: §12);
+8. the torque ``τ = Jᵀ f + M Z (λ̇_c − Ż# q̇) + C q̇ + g`` (eqs. 11, 17), clipped to the limits (§11).
 
-    ``N = Z Mλ⁻¹ Zᵀ = M⁻¹ − Y₁ S⁻¹ Y₁ᵀ``,  ``Y₁ = M⁻¹ Q₁``,  ``S = Q₁ᵀ M⁻¹ Q₁``,
+Each helper implements one of those steps on named arrays; the records it reads (``gains``, ``model``,
+``state``, ``out``) are described in :mod:`nsppc.control.law_data`. The same source runs compiled (Numba) and
+uncompiled (``NUMBA_DISABLE_JIT=1``); ``tests/test_law.py`` checks that both give the same torque.
 
-finite at a singular ``J`` (``Q₁`` stays orthonormal), and every r-space product of eq. (32) becomes an n-vector:
-``Z λ = N M q̇``, ``Z Mλ⁻¹ Zᵀ y = N y``, ``Ṁλ λ = Zᵀ w`` with ``w = −J̇ᵀ J⁺ᵀ M Zλ + M Ż λ + Ṁ Zλ`` and
-``Ż λ = −J⁺ J̇ Zλ``. Since ``M Y₁ = Q₁`` and ``Y₁ᵀ M q̇ = Q₁ᵀ q̇``, no product with ``M⁻¹`` is left in them:
-
-    ``Z λ = q̇ − Y₁ S⁻¹ Q₁ᵀ q̇``,  ``M Z λ = M q̇ − Q₁ S⁻¹ Q₁ᵀ q̇``,  ``M N y = y − Q₁ S⁻¹ Y₁ᵀ y``;
-
-and the task terms follow from the same factors: ``M⁻¹ J_eᵀ = Y₁ R``, ``J M⁻¹ Jᵀ = Rᵀ S R``, ``J Jᵀ = Rᵀ R``. So
-``M`` is only factorized (Cholesky, for the m columns of ``Y₁``), never inverted: no ``computeMinverse``. The cost
-is O(n² m) instead of O(n² r + n r² + r³). All matrices and vectors live in one preallocated ``memory`` vector,
-in rows of width m and n (:func:`memory_layout`): the step allocates only the adaptive observer's one vector.
+The null space is handled in joint space, without r × r matrices (§12): with ``Q₁`` an orthonormal basis of the
+row space of ``J_e`` (``J_eᵀ = Q₁ R``), ``N = Z Mλ⁻¹ Zᵀ = M⁻¹ − Y₁ S⁻¹ Y₁ᵀ`` with ``Y₁ = M⁻¹ Q₁`` and
+``S = Q₁ᵀ M⁻¹ Q₁``, so ``M`` is only factorized (Cholesky), never inverted, and the cost is O(n² m).
+``tests/test_law.py`` checks the null-space torque against the r-space form of eq. (32) (§6) built from
+:class:`nsppc.control.nullspace.NullSpaceBasis`.
 """
 
 from __future__ import annotations
@@ -35,380 +34,113 @@ from nsppc.control.funnel import bounds_kernel, rho_kernel, transform_kernel
 from nsppc.control.linalg import (
     cholesky,
     cholesky_solve,
-    inline_kernel,
     kernel,
+    mat_t_vec,
+    mat_vec,
     spd_inverse,
+    sym_vec,
     symmetric_eig,
-    untracked,
     warm_smallest_singular_value,
 )
 from nsppc.control.nullspace import damping_kernel, null_basis
 from nsppc.control.observers import estimate_kernel, undo_kernel, update_kernel
-from nsppc.control.task import ERROR_SCRATCH_ROWS, error_kernel
+from nsppc.control.task import error_kernel
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
-#: :func:`control_step` returns: the torque is in ``tau``.
+#: :func:`control_step` returns: the torque is in ``out.tau``.
 DONE = 0
-#: :func:`control_step` returns: the error left the funnel and the recovery is ``"widen"``; nothing was updated.
+#: :func:`control_step` returns: the error left the funnel and ``state.clamp`` is off; nothing was updated.
 OUTSIDE = 1
-#: :func:`control_step` returns: the torque is in ``tau`` but the step's Lyapunov value is not finite (a non-finite
-#: measurement or reference makes everything non-finite).
+#: :func:`control_step` returns: the torque is in ``out.tau`` but the step's Lyapunov value is not finite (a
+#: non-finite measurement or reference makes everything non-finite).
 NOT_FINITE = 2
 
-# Entries of the ``scalars`` block of the memory.
-(T0, DECAY, DELTA, CLAMP, K1, KP_RATE, FIXED_KP, NULL_RATE, FIXED_KLAM, THRESHOLD, MAX_DAMPING, OBSERVER,
- OBSERVER_RATE, WIDENINGS, TASK_DIM, VECTOR_SPACE) = range(16)  # fmt: skip
-N_SCALARS = 16
 
-#: The blocks of the memory :func:`control_step` reads and writes, in order (see :func:`memory_layout`).
-MEMORY_BLOCKS: tuple[str, ...] = (
-    "scalars",
-    "P",
-    "limits",
-    "Klam",
-    "tau_previous",
-    "tau",
-    "diagnostics",
-    "narrow",
-    "wide",
-)
-#: Rows of the ``narrow`` block (width m) and of the ``wide`` block (width n) that hold state; the rest is scratch.
-FUNNEL_ROWS, KP_ROW = 0, 3  # then the m rows of σ_min's warm start (identity at reset)
-# Γ⁻¹ in wide rows [0, n), Kv in [n, 2n), Zᵀ in [2n, 2n + r), the posture q_d in row 2n + r, the frame's support
-# (Robot.frame_support) in row 2n + r + 1 and its placement in its parent joint (Robot.frame_in_parent, first three
-# columns) in rows [2n + r + 2, 2n + r + 6).
-GAMMA_ROW = 0
+@kernel
+def task_error(model: Any, reference: Any, v: FloatArray, q_or_error: FloatArray, w: Any) -> None:
+    """Step 1, §1: ``e``, ``ė``, ``J_e``, ``J̇_e``, ``b`` (``ë = J_e q̈ + b``) and ``q̃ = q ⊖ q_d`` into ``w``.
 
-
-def diagnostics_layout(n: int, m: int) -> dict[str, tuple[int, int]]:
-    """Where each diagnostic of :class:`nsppc.control.ppc.PPCController` lies in the flat vector: name → (start, size).
-
-    A size of 0 marks a scalar (one entry, read as a float).
+    The end-effector frame's world-aligned Jacobian ``J``, its time variation and its pose come from the joint
+    Jacobians Pinocchio left in ``Data`` (:func:`nsppc.control.frame.frame_kernel`, ``docs/derivation.md`` §12).
     """
-    r = n - m
-    sizes = [
-        ("e", m), ("rho", m), ("lower", m), ("upper", m), ("xi", m), ("z", m), ("lam", r), ("tau_hat", n),
-        ("task_force_hat", m), ("margin", 0), ("inside", 0), ("V", 0), ("V_null", 0), ("sigma_min", 0),
-        ("singular", 0), ("segment", 0), ("widenings", 0), ("saturated", 0),
-    ]  # fmt: skip
-    layout, start = {}, 0
-    for name, size in sizes:
-        layout[name] = (start, size)
-        start += max(size, 1)
-    return layout
-
-
-def diagnostics_size(n: int, m: int) -> int:
-    """Length of the flat diagnostics vector."""
-    start, size = list(diagnostics_layout(n, m).values())[-1]
-    return start + max(size, 1)
+    m = w.e.shape[0]
+    frame_kernel(
+        model.joint_J, model.joint_Jdot, model.parent_rotation, model.parent_translation, model.frame_in_parent,
+        model.support, v, w.J6, w.J6dot, w.pose,
+    )  # fmt: skip
+    pose = w.pose
+    error_kernel(
+        w.J6[:m], w.J6dot[:m], pose[3], pose[:3], v, reference.x_d, reference.xdot_d, reference.xddot_d,
+        reference.R_d, reference.w_d, reference.wdot_d, w.e, w.edot, w.J_e, w.Jdot_e, w.b, w.error_scratch,
+    )  # fmt: skip
+    q_tilde, posture = w.q_tilde, model.posture
+    for i in range(q_tilde.shape[0]):  # q̃ = q − q_d on a vector space, else q ⊖ q_d from pin.difference
+        q_tilde[i] = q_or_error[i] - posture[i] if model.vector_space else q_or_error[i]
 
 
 @kernel
-def memory_sizes(n: int, m: int) -> tuple[int, int, int, int, int, int, int, int, int]:
-    """Sizes of the blocks of :data:`MEMORY_BLOCKS` for ``n`` joints and a task of dimension ``m``.
-
-    The vectors come first; ``narrow`` (rows of width ``m``: the funnel rows, ``Kp``, then scratch) and ``wide``
-    (rows of width ``n``: ``Γ⁻¹``, ``Kv``, the basis ``Zᵀ``, then scratch) are given in entries.
-    """
-    r = n - m
-    diagnostics = 7 * m + r + n + 9  # diagnostics_layout, checked by memory_layout
-    narrow_rows = 3 + 2 * m + 27 + 9 * m + 4 * m + 2
-    wide_rows = 2 * n + r + 2 + 5 + 7 * m + 4 * n + 20 + 16 + 3 * m + 1 + ERROR_SCRATCH_ROWS
-    return (N_SCALARS, m, n, r * r, n, n, diagnostics, narrow_rows * m, wide_rows * n)
-
-
-def memory_layout(n: int, m: int) -> dict[str, tuple[int, int]]:
-    """Where each block of :data:`MEMORY_BLOCKS` lies in the memory vector: name → (start, size)."""
-    sizes = memory_sizes(n, m)
-    if sizes[MEMORY_BLOCKS.index("diagnostics")] != diagnostics_size(n, m):
-        raise RuntimeError("control_law: memory_sizes and diagnostics_layout disagree on the diagnostics")
-    layout, start = {}, 0
-    for name, size in zip(MEMORY_BLOCKS, sizes, strict=True):
-        layout[name] = (start, size)
-        start += size
-    return layout
-
-
-@inline_kernel
-def _rows(A: FloatArray, start: int, count: int) -> tuple[FloatArray, int]:
-    """Rows ``start … start + count − 1`` of ``A`` (a view) and the next free row."""
-    return A[start : start + count], start + count
-
-
-@inline_kernel
-def _row(A: FloatArray, start: int) -> tuple[FloatArray, int]:
-    """Row ``start`` of ``A`` (a view) and the next free row."""
-    return A[start], start + 1
-
-
-@inline_kernel
-def _sym_times(A: FloatArray, y: FloatArray, out: FloatArray) -> None:
-    """``out = A y`` for a symmetric ``A``, read by columns (contiguous for Pinocchio's column-major matrices)."""
-    n = y.shape[0]
-    for i in range(n):
-        s = 0.0
-        for j in range(n):
-            s += A[j, i] * y[j]
-        out[i] = s
-
-
-@inline_kernel
-def _rows_times(A: FloatArray, y: FloatArray, out: FloatArray) -> None:
-    """``out = A y`` along the rows of ``A``."""
-    for i in range(A.shape[0]):
-        s = 0.0
-        for j in range(A.shape[1]):
-            s += A[i, j] * y[j]
-        out[i] = s
-
-
-@inline_kernel
-def _rows_t_times(A: FloatArray, y: FloatArray, out: FloatArray) -> None:
-    """``out = Aᵀ y`` along the rows of ``A``."""
-    for j in range(A.shape[1]):
-        out[j] = 0.0
-    for i in range(A.shape[0]):
-        yi = y[i]
-        for j in range(A.shape[1]):
-            out[j] += A[i, j] * yi
+def task_error_into(law: Any, reference: Any, v: FloatArray, q_or_error: FloatArray, e: FloatArray) -> None:
+    """Step 1 alone: the task error ``e`` of the measured state (where a funnel starts)."""
+    w = law.work
+    task_error(law.model, reference, v, q_or_error, w)
+    for i in range(e.shape[0]):
+        e[i] = w.e[i]
 
 
 @kernel
-def control_step(
-    M: FloatArray,
-    C: FloatArray,
-    g: FloatArray,
-    joint_J: FloatArray,
-    joint_Jdot: FloatArray,
-    parent_rotation: FloatArray,
-    parent_translation: FloatArray,
-    v: FloatArray,
-    q_or_error: FloatArray,
-    x_d: FloatArray,
-    xdot_d: FloatArray,
-    xddot_d: FloatArray,
-    R_d: FloatArray,
-    w_d: FloatArray,
-    wdot_d: FloatArray,
-    observer: FloatArray,
-    memory: FloatArray,
-    t: float,
-    dt: float,
-    follow: bool,
-    segment: float,
-) -> int:
-    """One PPC step: the torque into the ``tau`` block of ``memory`` and the diagnostics into its ``diagnostics``.
-
-    Args:
-        M: Joint inertia ``(n, n)`` [kg m²].
-        C: The Coriolis matrix (``Ṁ = C + Cᵀ``).
-        g: Gravity torque ``(n,)`` [N m] (the step adds ``C q̇``: cheaper than Pinocchio's ``nle`` on long arms).
-        joint_J: The joints' world-convention Jacobians ``(6, n)`` (``data.J``); the step forms the end-effector
-            frame's world-aligned Jacobian from them (:func:`nsppc.control.frame.frame_kernel`) and uses its first m rows.
-        joint_Jdot: Their time variation (``data.dJ``).
-        parent_rotation: World rotation ``(3, 3)`` of the frame's parent joint.
-        parent_translation: Its world position ``(3,)`` [m].
-        v: Measured joint velocity ``(n,)`` [rad/s].
-        q_or_error: With ``VECTOR_SPACE`` set, the measured configuration ``q`` ``(n,)`` [rad] (the step forms the
-            posture error ``q̃ = q − q_d``); otherwise the posture error ``q ⊖ q_d`` from ``pin.difference``.
-        x_d: Reference position rows ``(k,)`` [m].
-        xdot_d: Its velocity [m/s].
-        xddot_d: Its acceleration [m/s²].
-        R_d: Reference orientation ``(3, 3)`` (pose task; anything otherwise).
-        w_d: Reference angular velocity ``(3,)`` [rad/s].
-        wdot_d: Reference angular acceleration ``(3,)`` [rad/s²].
-        observer: The observer's state rows, advanced in place (see :mod:`nsppc.control.observers`).
-        memory: The blocks of :data:`MEMORY_BLOCKS` (:func:`memory_layout`), in and out:
-
-            * ``scalars``: time, gains and flags, indexed by :data:`T0` … :data:`TASK_DIM` (the task dimension m);
-            * ``P`` (m), ``limits`` (n torque limits, ``inf`` for none), ``Klam`` (r × r row-major, used if
-              ``FIXED_KLAM``);
-            * ``tau_previous``: the torque applied since the previous step ``(n,)`` [N m]; overwritten with ``tau``;
-            * ``tau`` (out): the torque ``(n,)`` [N m]; ``diagnostics`` (out): see :func:`diagnostics_layout`;
-            * ``narrow`` (rows of width m): the funnel rows ``ρ0``, ``ρ∞``, branch sign, then ``Kp`` (m × m, used
-              if ``FIXED_KP``), then scratch;
-            * ``wide`` (rows of width n): ``Γ⁻¹`` of the adaptive observer ``(n, n)``, the posture stiffness ``Kv``
-              ``(n, n)`` [N m/rad], the null-space basis as rows ``Zᵀ`` ``(r, n)`` (in: the previous one, read if
-              ``follow``; out: the new one), the posture ``q_d``, the frame's support and its placement in its
-              parent joint (rows ``2n + r + 1`` to ``2n + r + 5``), then scratch.
-        t: Time of the measurement [s].
-        dt: Time since the previous step [s] (0 at the first).
-        follow: Align the null-space basis to the previous one (else take a fresh one).
-        segment: Index of the current set point (reported in the diagnostics).
+def funnel(gains: Any, state: Any, t: float, w: Any) -> bool:
+    """Step 2, §3: the funnel ``ρ``, ``ρ̇``, ``ρ̈`` (eq. 19) and ``ξ = L(e/ρ)``, ``L̇`` (eqs. 22–23, centred).
 
     Returns:
-        :data:`DONE`; :data:`OUTSIDE` when the error left the funnel and ``CLAMP`` is off (nothing updated);
-        :data:`NOT_FINITE` when the step's ``V`` is not finite.
+        Whether every row of ``e`` is inside the funnel (outside, ``ξ`` is clamped just inside the bound).
     """
-    # No reference counting on the arrays' views and on the arrays handed to the kernels called below (about 100
-    # views of the memory alone): the planar arm's step went from 3.46 to 1.44 µs in-kernel (linalg.untracked).
-    memory, observer = untracked(memory), untracked(observer)
-    M, C, g, joint_J, joint_Jdot = untracked(M), untracked(C), untracked(g), untracked(joint_J), untracked(joint_Jdot)
-    parent_rotation, parent_translation = untracked(parent_rotation), untracked(parent_translation)
-    v, q_or_error = untracked(v), untracked(q_or_error)
-    x_d, xdot_d, xddot_d = untracked(x_d), untracked(xdot_d), untracked(xddot_d)
-    R_d, w_d, wdot_d = untracked(R_d), untracked(w_d), untracked(wdot_d)
-    n = v.shape[0]
-    m = int(memory[TASK_DIM])  # the scalars block comes first
-    r = n - m
-    sizes = memory_sizes(n, m)
-    total = 0
-    for size in sizes:
-        total += size
-    if total != memory.shape[0]:
-        raise ValueError("control_step: memory does not have the size of memory_layout")
-    o = 0
-    scalars = memory[o : o + sizes[0]]
-    o += sizes[0]
-    P = memory[o : o + m]
-    o += m
-    limits = memory[o : o + n]
-    o += n
-    Klam = memory[o : o + r * r]  # row-major r × r
-    o += r * r
-    tau_previous = memory[o : o + n]
-    o += n
-    tau = memory[o : o + n]
-    o += n
-    diagnostics = memory[o : o + sizes[6]]
-    o += sizes[6]
-    narrow = memory[o : o + sizes[7]].reshape((sizes[7] // m, m))
-    o += sizes[7]
-    wide = memory[o : o + sizes[8]].reshape((sizes[8] // n, n))
+    rho = w.rho[0]
+    rho_kernel(t, state.t0, state.rho0, state.rho_inf, gains.decay, rho, w.rho_dot, w.rho_ddot)
+    return transform_kernel(w.e, rho, state.sign, gains.delta, w.xi, w.L_dot, w.margin)
 
-    # Views: state rows, then scratch rows (row slices cost nothing; the counts are those of memory_sizes)
-    funnel, k = _rows(narrow, FUNNEL_ROWS, 3)
-    Kp, k = _rows(narrow, KP_ROW, m)
-    V_sv, k = _rows(narrow, k, m)  # the right rotation of the previous step's σ_min(R) (state)
-    e, k = _row(narrow, k)
-    edot, k = _row(narrow, k)
-    bias, k = _row(narrow, k)
-    rho_row, k = _rows(narrow, k, 1)
-    rho = rho_row[0]
-    rho_dot, k = _row(narrow, k)
-    rho_ddot, k = _row(narrow, k)
-    xi, k = _row(narrow, k)
-    slope, k = _row(narrow, k)
-    margin, k = _row(narrow, k)
-    z, k = _row(narrow, k)
-    target, k = _row(narrow, k)  # ë_d − b, the task acceleration wanted before feedback
-    column, k = _row(narrow, k)
-    Mxz, k = _row(narrow, k)
-    c_v, k = _row(narrow, k)
-    task_force_hat, k = _row(narrow, k)
-    A_dot_Mxz, k = _row(narrow, k)
-    minus_Mx_dot_z, k = _row(narrow, k)
-    Kp_z, k = _row(narrow, k)
-    Mx_target, k = _row(narrow, k)
-    force, k = _row(narrow, k)
-    g_m, k = _row(narrow, k)
-    JMu, k = _row(narrow, k)
-    JMv, k = _row(narrow, k)
-    c_y, k = _row(narrow, k)
-    correction, k = _row(narrow, k)
-    lower, k = _rows(narrow, k, 1)
-    upper, k = _rows(narrow, k, 1)
-    R, k = _rows(narrow, k, m)
-    R_work, k = _rows(narrow, k, m)
-    S, k = _rows(narrow, k, m)  # Q₁ᵀ M⁻¹ Q₁
-    A, k = _rows(narrow, k, m)  # J M⁻¹ Jᵀ (+ damping)
-    G, k = _rows(narrow, k, m)  # J Jᵀ + μ²
-    La, k = _rows(narrow, k, m)
-    Ls, k = _rows(narrow, k, m)
-    Lg, k = _rows(narrow, k, m)
-    Mx, k = _rows(narrow, k, m)
-    basis_narrow, k = _rows(narrow, k, 4 * m + 2)
-    Gamma_inv, k2 = _rows(wide, GAMMA_ROW, n)
-    Kv, k2 = _rows(wide, k2, n)
-    Zt, k2 = _rows(wide, k2, r)
-    posture, k2 = _row(wide, k2)
-    support, k2 = _row(wide, k2)
-    frame_in_parent, k2 = _rows(wide, k2, 4)
-    q_tilde, k2 = _row(wide, k2)
-    Je, k2 = _rows(wide, k2, m)
-    Jedot, k2 = _rows(wide, k2, m)
-    U, k2 = _rows(wide, k2, m)
-    Q1t, k2 = _rows(wide, k2, m)
-    Y1t, k2 = _rows(wide, k2, m)  # rows: M⁻¹ q_a
-    Yt, k2 = _rows(wide, k2, m)  # rows: M⁻¹ J_eᵀ e_a
-    Jst, k2 = _rows(wide, k2, m)  # J#ᵀ
-    L, k2 = _rows(wide, k2, n)  # Cholesky factor of M
-    Mdot, k2 = _rows(wide, k2, n)
-    vectors, k2 = _rows(wide, k2, n)
-    eig_work, k2 = _rows(wide, k2, n)
-    values, k2 = _row(wide, k2)
-    Mv, k2 = _row(wide, k2)
-    s_vec, k2 = _row(wide, k2)
-    u, k2 = _row(wide, k2)  # Z λ
-    Mu, k2 = _row(wide, k2)
-    Mdot_v, k2 = _row(wide, k2)
-    Mdot_u, k2 = _row(wide, k2)
-    Mdot_s, k2 = _row(wide, k2)
-    drift, k2 = _row(wide, k2)
-    tau_hat, k2 = _row(wide, k2)
-    inner, k2 = _row(wide, k2)
-    Zdot_lam, k2 = _row(wide, k2)
-    w_vec, k2 = _row(wide, k2)
-    Jd_JM, k2 = _row(wide, k2)
-    Kq, k2 = _row(wide, k2)
-    y, k2 = _row(wide, k2)
-    Jt_force, k2 = _row(wide, k2)
-    lam_row, k2 = _row(wide, k2)
-    lam = lam_row[:r]
-    Klam_row, k2 = _row(wide, k2)
-    Klam_lam = Klam_row[:r]
-    nle, k2 = _row(wide, k2)  # C q̇ + g
-    J6, k2 = _rows(wide, k2, 6)  # the frame's world-aligned Jacobian (frame_kernel)
-    J6dot, k2 = _rows(wide, k2, 6)
-    pose, k2 = _rows(wide, k2, 4)  # the frame's world rotation (rows 0-2) and position (row 3), first 3 columns
-    basis_wide, k2 = _rows(wide, k2, 3 * m + 1)
-    error_rows, k2 = _rows(wide, k2, ERROR_SCRATCH_ROWS)  # n > m >= 2: at least 3 columns
-    error_scratch = error_rows[:, :3]
-    if k > narrow.shape[0] or k2 > wide.shape[0]:
-        raise ValueError("control_step: memory_sizes gives too few scratch rows")
 
-    frame_kernel(joint_J, joint_Jdot, parent_rotation, parent_translation, frame_in_parent, support, v, J6, J6dot, pose)
-    J, Jdot = J6[:m], J6dot[:m]
-    position, rotation = pose[3, :3], pose[:3, :3]
-    vector_space = scalars[VECTOR_SPACE] != 0.0
-    for i in range(n):
-        q_tilde[i] = q_or_error[i] - posture[i] if vector_space else q_or_error[i]
-
-    # Task error (task.error_kernel), funnel (eq. 19) and transformed error (eqs. 22-24)
-    error_kernel(
-        J, Jdot, position, rotation, v, x_d, xdot_d, xddot_d, R_d, w_d, wdot_d, e, edot, Je, Jedot, bias,
-        error_scratch,
-    )  # fmt: skip
-    rho_kernel(t, scalars[T0], funnel[0], funnel[1], scalars[DECAY], rho, rho_dot, rho_ddot)
-    inside = transform_kernel(e, rho, funnel[2], scalars[DELTA], xi, slope, margin)
-    if not inside and scalars[CLAMP] == 0.0:
-        diagnostics[7 * m + r + n] = np.min(margin)  # the "margin" entry: how far outside, for the caller
-        return OUTSIDE
-    k1 = scalars[K1]
-    for i in range(m):
+@kernel
+def residual_velocity(gains: Any, w: Any) -> None:
+    """Step 3, §4: ``z = ė − ė_d`` (eq. 25) with ``ė_d = e ρ̇/ρ − k1 ρ ξ`` (eq. 28), and ``ė̇_d − b``."""
+    e, edot, rho, rho_dot, rho_ddot, xi, L_dot = w.e, w.edot, w.rho[0], w.rho_dot, w.rho_ddot, w.xi, w.L_dot
+    z, target, b, k1 = w.z, w.target, w.b, gains.k1
+    for i in range(e.shape[0]):
         ratio = rho_dot[i] / rho[i]
-        edot_d = e[i] * ratio - k1 * rho[i] * xi[i]  # eq. (28) with −k1
-        xi_dot = slope[i] * (edot[i] - e[i] * ratio) / rho[i]  # eq. (24)
+        edot_d = e[i] * ratio - k1 * rho[i] * xi[i]  # eq. (28), the sign of k1 corrected
+        xi_dot = L_dot[i] * (edot[i] - e[i] * ratio) / rho[i]  # eq. (24)
         edot_d_dot = edot[i] * ratio + e[i] * (rho_ddot[i] / rho[i] - ratio * ratio)
         edot_d_dot -= k1 * rho_dot[i] * xi[i] + k1 * rho[i] * xi_dot
         z[i] = edot[i] - edot_d  # eq. (25)
-        target[i] = edot_d_dot - bias[i]
+        target[i] = edot_d_dot - b[i]  # ë_d − b, the task acceleration wanted before feedback
 
-    # Null-space basis (aligned to the previous one): J_eᵀ = Q₁ R, so J_e = Rᵀ Q₁ᵀ (nullspace.null_basis)
-    null_basis(Je, Zt, follow, U, R, Q1t, basis_wide, basis_narrow)
-    sigma_min = warm_smallest_singular_value(R, R_work, V_sv)
-    mu2 = damping_kernel(sigma_min, scalars[THRESHOLD], scalars[MAX_DAMPING])
 
-    # The decomposition (eqs. 6-10) from M = L Lᵀ: Y₁ = M⁻¹Q₁, Y = M⁻¹J_eᵀ = Y₁R, S = Q₁ᵀM⁻¹Q₁, J M⁻¹Jᵀ = RᵀSR
-    cholesky(M, L)
+@kernel
+def decomposition(gains: Any, model: Any, state: Any, v: FloatArray, w: Any) -> tuple[float, float]:
+    """Step 4, §2 and §12: the basis ``Z``, ``σ_min(J)``, the damping ``μ²`` (§8) and the factors that replace ``M⁻¹``.
+
+    ``J_eᵀ = Q₁ R``; ``Z`` spans ``ker J_e``, aligned to the previous basis (``state.Zt``). From ``M = L Lᵀ``:
+    ``Y₁ = M⁻¹Q₁``, ``Y = M⁻¹J_eᵀ = Y₁R``, ``S = Q₁ᵀM⁻¹Q₁``, ``A = J M⁻¹Jᵀ = RᵀSR`` and ``G = J Jᵀ = RᵀR``
+    (``+ μ²``), ``Mx = (A + μ² ‖M⁻¹‖₂ I)⁻¹`` (eq. 9), ``J#ᵀ = Mx Yᵀ`` (``J# = M⁻¹ Jᵀ Mx``), ``Ṁ = C + Cᵀ``,
+    ``M q̇`` and ``C q̇ + g``. Matrices of m rows of width n are kept as rows (``Y1t`` is ``Y₁ᵀ``).
+
+    Returns:
+        ``σ_min(J)`` and ``μ²``.
+    """
+    M, C_T, g = model.M, model.C_T, model.g
+    n, m = v.shape[0], w.e.shape[0]
+    Q1t, R, Y1t, Yt, S, A, G = w.Q1t, w.R, w.Y1t, w.Yt, w.S, w.A, w.G
+    null_basis(w.J_e, state.Zt, state.follow, w.U, R, Q1t, w.basis_rows, w.basis_small)
+    state.follow = True
+    sigma_min = warm_smallest_singular_value(R, w.sigma_work, state.V_sigma)
+    mu2 = damping_kernel(sigma_min, gains.threshold, gains.max_damping)
+    cholesky(M, w.L)
     for a in range(m):
-        cholesky_solve(L, Q1t[a], Y1t[a])
+        cholesky_solve(w.L, Q1t[a], Y1t[a])  # Y₁ = M⁻¹ Q₁
     for a in range(m):
         for i in range(n):
             Yt[a, i] = 0.0
-        for b in range(a + 1):
+        for b in range(a + 1):  # Y = Y₁ R, R upper triangular
             rba = R[b, a]
             for i in range(n):
                 Yt[a, i] += rba * Y1t[b, i]
@@ -422,188 +154,241 @@ def control_step(
     for a in range(m):
         for b in range(a + 1):
             sa, sg = 0.0, 0.0
-            for c in range(b + 1):  # R is upper triangular: (RᵀSR)_ab = Σ_cd R_ca S_cd R_db
+            for c in range(b + 1):  # (RᵀR)_ab
                 sg += R[c, a] * R[c, b]
-            for c in range(a + 1):
+            for c in range(a + 1):  # (RᵀSR)_ab = Σ_cd R_ca S_cd R_db
                 for d in range(b + 1):
                     sa += R[c, a] * S[c, d] * R[d, b]
             A[a, b], A[b, a], G[a, b], G[b, a] = sa, sa, sg, sg
     if mu2 > 0.0:
-        # ‖M⁻¹‖₂ = 1/λ_min(M) scales the damping to the inertia, as in nullspace.NullSpaceBasis.decompose
-        symmetric_eig(M, values, vectors, eig_work)
+        symmetric_eig(M, w.eig_values, w.eig_vectors, w.eig_work)  # ‖M⁻¹‖₂ = 1/λ_min(M): μ in Jacobian units
         for a in range(m):
-            A[a, a] += mu2 / np.min(values)
+            A[a, a] += mu2 / np.min(w.eig_values)
             G[a, a] += mu2
-    cholesky(A, La)
-    cholesky(S, Ls)
-    cholesky(G, Lg)
-    spd_inverse(La, Mx, column)
+    cholesky(A, w.L_A)
+    cholesky(S, w.L_S)
+    cholesky(G, w.L_G)
+    Mx, J_sharp_t = w.Mx, w.J_sharp_t
+    spd_inverse(w.L_A, Mx, w.column)  # Mx = (J M⁻¹ Jᵀ)⁻¹, eq. (9)
     for a in range(m):
         for i in range(n):
-            Jst[a, i] = 0.0
-        for b in range(m):
+            J_sharp_t[a, i] = 0.0
+        for b in range(m):  # J#ᵀ = Mx Yᵀ
             mab = Mx[a, b]
             for i in range(n):
-                Jst[a, i] += mab * Yt[b, i]
-
-    # Ṁ = C + Cᵀ, and the velocities it multiplies: q̇, s = M⁻¹Jᵀ Mx z and Zλ = N M q̇ = q̇ − Y₁ S⁻¹ Q₁ᵀ q̇
-    _sym_times(M, v, Mv)
-    _rows_times(Mx, z, Mxz)
-    _rows_t_times(Yt, Mxz, s_vec)
-    _rows_times(Q1t, v, c_v)
-    cholesky_solve(Ls, c_v, c_v)
-    for i in range(n):
-        u[i] = v[i]
-        Mu[i] = Mv[i]
-    for a in range(m):
-        ca = c_v[a]
-        for i in range(n):
-            u[i] -= Y1t[a, i] * ca
-            Mu[i] -= Q1t[a, i] * ca
+                J_sharp_t[a, i] += mab * Yt[b, i]
+    Mdot, nle = w.Mdot, w.nle
     for i in range(n):
         s = g[i]
         for j in range(n):
-            Mdot[i, j] = C[i, j] + C[j, i]
-            s += C[i, j] * v[j]
-        nle[i] = s
-    for i in range(n):
-        sv, su, ss = 0.0, 0.0, 0.0
-        for j in range(n):
-            mij = Mdot[i, j]
-            sv += mij * v[j]
-            su += mij * u[j]
-            ss += mij * s_vec[j]
-        Mdot_v[i], Mdot_u[i], Mdot_s[i] = sv, su, ss
+            Mdot[i, j] = C_T[j, i] + C_T[i, j]  # Ṁ = C + Cᵀ (§1)
+            s += C_T[j, i] * v[j]
+        nle[i] = s  # C q̇ + g
+    sym_vec(M, v, w.M_v)
+    return sigma_min, mu2
 
-    # Observer (eq. 31 or the momentum residual), on the torque of the previous step (the last observer row)
-    kind = int(scalars[OBSERVER])
-    for i in range(n):
-        drift[i] = Mdot_v[i] - nle[i]
-    update_kernel(kind, observer, Gamma_inv, scalars[OBSERVER_RATE], dt, Jst.T, z, Mv, drift, tau_previous)
-    estimate_kernel(kind, observer, tau_hat)
-    _rows_times(Jst, tau_hat, task_force_hat)  # J#ᵀ τ̂ = Mx J M⁻¹ τ̂
 
-    # Task force Mx (ë_c − b), eq. (26) corrected: Mx(ë_d − b) − (½Ṁx + Kp) z − L̇Pξ/ρ + J#ᵀτ̂
-    # Ȧ Mx z = J̇ s + Y (J̇ᵀ Mx z − Ṁ s) with Ȧ = d/dt(J M⁻¹ Jᵀ), Y = M⁻¹Jᵀ, s = Y Mx z; −Ṁx z = Mx Ȧ Mx z
-    _rows_t_times(Jedot, Mxz, inner)
-    for i in range(n):
-        inner[i] -= Mdot_s[i]
-    for a in range(m):
-        sj, sy = 0.0, 0.0
-        for i in range(n):
-            sj += Jedot[a, i] * s_vec[i]
-            sy += Yt[a, i] * inner[i]
-        A_dot_Mxz[a] = sj + sy
-    _rows_times(Mx, A_dot_Mxz, minus_Mx_dot_z)
-    fixed_kp = scalars[FIXED_KP] != 0.0
-    if fixed_kp:
-        _rows_times(Kp, z, Kp_z)
+@kernel
+def observe(gains: Any, state: Any, v: FloatArray, dt: float, w: Any) -> None:
+    """Step 5, §5: advance the observer on the torque applied since the previous step; ``τ̂`` and ``J#ᵀτ̂``.
+
+    The adaptive law is eq. (31), ``τ̂̇ = −Γ⁻¹ J# z``; the momentum observer needs ``M q̇`` and
+    ``Cᵀq̇ − g = Ṁq̇ − (C q̇ + g)``.
+    """
+    drift = w.drift
+    sym_vec(w.Mdot, v, w.Mdot_v)
+    for i in range(drift.shape[0]):
+        drift[i] = w.Mdot_v[i] - w.nle[i]
+    update_kernel(
+        gains.observer, state.observer, gains.Gamma_inv, gains.observer_rate, dt, w.J_sharp_t.T, w.z, w.M_v, drift,
+        state.tau_previous,
+    )  # fmt: skip
+    estimate_kernel(gains.observer, state.observer, w.tau_hat)
+    mat_vec(w.J_sharp_t, w.tau_hat, w.task_force_hat)  # J#ᵀ τ̂ = Mx J M⁻¹ τ̂
+
+
+@kernel
+def task_force(gains: Any, w: Any) -> None:
+    """Step 6, §4: the task force ``f = Mx(ë_d − b) − (½Ṁx + Kp) z − L̇Pξ/ρ + J#ᵀτ̂`` (eq. 26 corrected).
+
+    ``−Ṁx z = Mx Ȧ Mx z`` with ``Ȧ u = J̇(Yu) + Yᵀ(J̇ᵀu − ṀYu)``, ``Ȧ = d/dt(J M⁻¹ Jᵀ)``, ``Y = M⁻¹J_eᵀ`` (§12).
+    """
+    Mx, z, Mx_z, Y_Mx_z, inner, A_dot_Mx_z = w.Mx, w.z, w.Mx_z, w.Y_Mx_z, w.inner, w.A_dot_Mx_z
+    mat_vec(Mx, z, Mx_z)
+    mat_t_vec(w.Yt, Mx_z, Y_Mx_z)  # Y Mx z
+    mat_t_vec(w.Jdot_e, Mx_z, inner)
+    sym_vec(w.Mdot, Y_Mx_z, w.Mdot_Y_Mx_z)
+    for i in range(inner.shape[0]):
+        inner[i] -= w.Mdot_Y_Mx_z[i]  # J̇ᵀ Mx z − Ṁ Y Mx z
+    mat_vec(w.Jdot_e, Y_Mx_z, A_dot_Mx_z)
+    mat_vec(w.Yt, inner, w.Y_inner)
+    for a in range(z.shape[0]):
+        A_dot_Mx_z[a] += w.Y_inner[a]  # Ȧ Mx z
+    mat_vec(Mx, A_dot_Mx_z, w.minus_Mx_dot_z)  # −Ṁx z
+    Kp_z = w.Kp_z
+    if gains.fixed_kp:
+        mat_vec(gains.Kp, z, Kp_z)
     else:
-        for a in range(m):
-            Kp_z[a] = scalars[KP_RATE] * Mxz[a]
-    _rows_times(Mx, target, Mx_target)
-    for a in range(m):
-        barrier = slope[a] * P[a] * xi[a] / rho[a]
-        force[a] = Mx_target[a] + 0.5 * minus_Mx_dot_z[a] - Kp_z[a] - barrier + task_force_hat[a]
+        for a in range(z.shape[0]):
+            Kp_z[a] = gains.kp_rate * Mx_z[a]  # Kp = kp_rate · Mx
+    mat_vec(Mx, w.target, w.Mx_target)
+    P, xi, L_dot, rho, f = gains.P, w.xi, w.L_dot, w.rho[0], w.f
+    for a in range(z.shape[0]):
+        barrier = L_dot[a] * P[a] * xi[a] / rho[a]  # L̇ P ξ / ρ
+        f[a] = w.Mx_target[a] + 0.5 * w.minus_Mx_dot_z[a] - Kp_z[a] - barrier + w.task_force_hat[a]  # eq. (26)
 
-    # Null space, eq. (32) corrected, in joint space (module docstring): with N = Z Mλ⁻¹ Zᵀ,
-    # M (Z λ̇_c − Z Ż# q̇) = −M N y − 2ζω M Zλ, and M N y = y − Q₁ S⁻¹ Y₁ᵀ y (as M Y₁ = Q₁).
-    _rows_times(Jedot, u, g_m)
-    cholesky_solve(Lg, g_m, g_m)
-    _rows_t_times(Je, g_m, Zdot_lam)
+
+@kernel
+def null_space_torque(gains: Any, model: Any, state: Any, v: FloatArray, w: Any, tau_null: FloatArray) -> None:
+    """Step 7, §6 in the joint-space form of §12: ``tau_null = M Z (λ̇_c − Ż# q̇)`` [N m], and ``λ``.
+
+    With ``λ̇_c = −Mλ⁻¹((½Ṁλ + Kλ) λ + Zᵀ Kv q̃)`` (eq. 32 corrected) and ``N = Z Mλ⁻¹ Zᵀ``:
+    ``M Z(λ̇_c − Ż#q̇) = −M N y − 2ζω M Zλ`` with ``y = Kv q̃ − ½w − J̇ᵀJ⁺ᵀMq̇ + Ṁq̇`` (``+ Z Kλ λ`` for a fixed
+    ``Kλ``, and no ``2ζω`` term), ``w = −J̇ᵀJ⁺ᵀM Zλ + M Żλ + Ṁ Zλ`` (``Ṁλ λ = Zᵀw``), ``Żλ = −J⁺J̇ Zλ``,
+    ``Zλ = q̇ − Y₁S⁻¹Q₁ᵀq̇``, ``M Zλ = M q̇ − Q₁S⁻¹Q₁ᵀq̇`` and ``M N y = y − Q₁S⁻¹Y₁ᵀy`` (``M Y₁ = Q₁``).
+    """
+    n, m = v.shape[0], w.e.shape[0]
+    M, Mdot, J_e, Jdot_e, Q1t, Y1t, Zt = model.M, w.Mdot, w.J_e, w.Jdot_e, w.Q1t, w.Y1t, state.Zt
+    c_v, Z_lam, M_Z_lam, lam, g_m, Zdot_lam = w.c_v, w.Z_lam, w.M_Z_lam, w.lam, w.g_m, w.Zdot_lam
+    JM_Z_lam, JM_v, w_vec, y, c_y = w.JM_Z_lam, w.JM_v, w.w, w.y, w.c_y
+    mat_vec(Q1t, v, c_v)
+    cholesky_solve(w.L_S, c_v, c_v)  # S⁻¹ Q₁ᵀ q̇
     for i in range(n):
-        Zdot_lam[i] = -Zdot_lam[i]
-    _rows_times(Je, Mu, JMu)
-    cholesky_solve(Lg, JMu, JMu)  # J⁺ᵀ M Zλ
-    _rows_times(Je, Mv, JMv)
-    cholesky_solve(Lg, JMv, JMv)  # J⁺ᵀ M q̇
-    _sym_times(M, Zdot_lam, w_vec)
-    _rows_t_times(Jedot, JMu, Jd_JM)
+        Z_lam[i] = v[i]
+        M_Z_lam[i] = w.M_v[i]
+    for a in range(m):  # Zλ = N M q̇ = q̇ − Y₁ S⁻¹ Q₁ᵀ q̇ (eq. 10: q̇ = J# ė + Zλ) and M Zλ
+        for i in range(n):
+            Z_lam[i] -= Y1t[a, i] * c_v[a]
+            M_Z_lam[i] -= Q1t[a, i] * c_v[a]
+    mat_vec(Zt, Z_lam, lam)  # λ = Z# q̇ = Zᵀ Zλ (eq. 7)
+    mat_vec(Jdot_e, Z_lam, g_m)
+    cholesky_solve(w.L_G, g_m, g_m)
+    mat_t_vec(J_e, g_m, Zdot_lam)
     for i in range(n):
-        w_vec[i] += Mdot_u[i] - Jd_JM[i]
-    _rows_times(Kv, q_tilde, Kq)
-    _rows_t_times(Jedot, JMv, Jd_JM)
+        Zdot_lam[i] = -Zdot_lam[i]  # Żλ = −J⁺ J̇ Zλ
+    mat_vec(J_e, M_Z_lam, JM_Z_lam)
+    cholesky_solve(w.L_G, JM_Z_lam, JM_Z_lam)  # J⁺ᵀ M Zλ
+    mat_vec(J_e, w.M_v, JM_v)
+    cholesky_solve(w.L_G, JM_v, JM_v)  # J⁺ᵀ M q̇
+    sym_vec(M, Zdot_lam, w_vec)
+    sym_vec(Mdot, Z_lam, w.Mdot_Z_lam)
+    mat_t_vec(Jdot_e, JM_Z_lam, w.Jdot_JM_Z_lam)
     for i in range(n):
-        y[i] = Kq[i] - 0.5 * w_vec[i] - Jd_JM[i] + Mdot_v[i]
-    _rows_times(Zt, u, lam)
-    if scalars[FIXED_KLAM] != 0.0:
-        for c in range(r):
-            s = 0.0
-            for d in range(r):
-                s += Klam[c * r + d] * lam[d]
-            Klam_lam[c] = s
-        for c in range(r):
-            kc = Klam_lam[c]
+        w_vec[i] += w.Mdot_Z_lam[i] - w.Jdot_JM_Z_lam[i]  # w, with Ṁλ λ = Zᵀ w
+    mat_vec(gains.Kv, w.q_tilde, w.Kv_q)
+    mat_t_vec(Jdot_e, JM_v, w.Jdot_JM_v)
+    for i in range(n):
+        y[i] = w.Kv_q[i] - 0.5 * w_vec[i] - w.Jdot_JM_v[i] + w.Mdot_v[i]
+    null_rate = gains.null_rate  # Kλ = 2ζω Mλ: Z Mλ⁻¹ Kλ λ = 2ζω Zλ
+    if gains.fixed_klam:
+        mat_vec(gains.Klam, lam, w.Klam_lam)
+        for c in range(lam.shape[0]):
             for i in range(n):
-                y[i] += Zt[c, i] * kc
+                y[i] += Zt[c, i] * w.Klam_lam[c]  # Z Kλ λ
         null_rate = 0.0
-    else:
-        null_rate = scalars[NULL_RATE]  # Kλ = 2ζω Mλ: Z Mλ⁻¹ Kλ λ = 2ζω Zλ
-    _rows_times(Y1t, y, c_y)
-    cholesky_solve(Ls, c_y, c_y)
-
-    # τ = Jᵀ Mx(ë_c − b) + M (Z λ̇_c − Z Ż# q̇) + C q̇ + g (eqs. 11, 17; M J# = Jᵀ Mx)
-    _rows_t_times(Je, force, Jt_force)
+    mat_vec(Y1t, y, c_y)
+    cholesky_solve(w.L_S, c_y, c_y)
     for i in range(n):
-        tau[i] = Jt_force[i] - y[i] - null_rate * Mu[i] + nle[i]
+        tau_null[i] = -y[i] - null_rate * M_Z_lam[i]
     for a in range(m):
-        ca = c_y[a]
         for i in range(n):
-            tau[i] += Q1t[a, i] * ca
+            tau_null[i] += Q1t[a, i] * c_y[a]  # −M N y = −y + Q₁ S⁻¹ Y₁ᵀ y
+
+
+@kernel
+def torque(gains: Any, state: Any, w: Any, tau_null: FloatArray, tau: FloatArray) -> bool:
+    """Step 8, §2 and §11: ``τ = Jᵀ f + M Z(λ̇_c − Ż# q̇) + C q̇ + g`` (eqs. 11, 17; ``M J# = Jᵀ Mx``), clipped.
+
+    When a joint is clipped, the adaptive observer's last update is taken back (conditional-integration
+    anti-windup) and the task force uses the estimate before it.
+
+    Returns:
+        Whether the torque was clipped to the limits.
+    """
+    n = tau.shape[0]
+    limits, J_e = gains.limits, w.J_e
+    mat_t_vec(J_e, w.f, tau)
     saturated = False
     for i in range(n):
+        tau[i] += tau_null[i] + w.nle[i]
         if tau[i] > limits[i] or tau[i] < -limits[i]:
             saturated = True
     if saturated:
-        # Conditional-integration anti-windup: do not learn from a step whose torque is clipped.
-        undo_kernel(kind, observer)
-        estimate_kernel(kind, observer, tau_hat)
-        _rows_times(Jst, tau_hat, correction)
-        for a in range(m):
-            new_force_hat = correction[a]
-            correction[a] = new_force_hat - task_force_hat[a]
-            task_force_hat[a] = new_force_hat
-        _rows_t_times(Je, correction, Jt_force)
+        undo_kernel(gains.observer, state.observer)
+        estimate_kernel(gains.observer, state.observer, w.tau_hat)
+        change = w.force_hat_change
+        mat_vec(w.J_sharp_t, w.tau_hat, change)
+        for a in range(change.shape[0]):
+            change[a], w.task_force_hat[a] = change[a] - w.task_force_hat[a], change[a]
+        mat_t_vec(J_e, change, w.Jt_change)
         for i in range(n):
-            tau[i] = min(max(tau[i] + Jt_force[i], -limits[i]), limits[i])
+            tau[i] = min(max(tau[i] + w.Jt_change[i], -limits[i]), limits[i])
     for i in range(n):
-        tau_previous[i] = tau[i]
+        state.tau_previous[i] = tau[i]
+    return saturated
 
-    # Diagnostics (layout of diagnostics_layout)
+
+@kernel
+def diagnose(
+    gains: Any, state: Any, w: Any, out: Any, inside: bool, sigma_min: float, mu2: float, saturated: bool
+) -> float:
+    """The step's diagnostics into ``out``; returns ``V = ½ξᵀPξ + ½zᵀMx z`` (§7.1).
+
+    ``V_null = ½λᵀMλλ + ½q̃ᵀKv q̃`` with ``λᵀMλλ = (Zλ)ᵀ M Zλ`` (§12).
+    """
+    m = w.e.shape[0]
     V = 0.0
     for a in range(m):
-        V += 0.5 * P[a] * xi[a] * xi[a] + 0.5 * z[a] * Mxz[a]
+        V += 0.5 * gains.P[a] * w.xi[a] * w.xi[a] + 0.5 * w.z[a] * w.Mx_z[a]
     V_null = 0.0
-    for i in range(n):
-        V_null += 0.5 * u[i] * Mu[i] + 0.5 * q_tilde[i] * Kq[i]
-    bounds_kernel(funnel[2], scalars[DELTA], rho_row, lower, upper)
+    for i in range(w.q_tilde.shape[0]):
+        V_null += 0.5 * w.Z_lam[i] * w.M_Z_lam[i] + 0.5 * w.q_tilde[i] * w.Kv_q[i]
+    bounds_kernel(state.sign, gains.delta, w.rho, w.lower, w.upper)
     for a in range(m):
-        diagnostics[a] = e[a]
-        diagnostics[m + a] = rho[a]
-        diagnostics[2 * m + a] = lower[0, a]
-        diagnostics[3 * m + a] = upper[0, a]
-        diagnostics[4 * m + a] = xi[a]
-        diagnostics[5 * m + a] = z[a]
-    o = 6 * m
-    for c in range(r):
-        diagnostics[o + c] = lam[c]
-    o += r
-    for i in range(n):
-        diagnostics[o + i] = tau_hat[i]
-    o += n
-    for a in range(m):
-        diagnostics[o + a] = task_force_hat[a]
-    o += m
-    smallest_margin = np.inf
-    for a in range(m):
-        smallest_margin = min(smallest_margin, margin[a])
-    diagnostics[o] = smallest_margin
-    diagnostics[o + 1] = 1.0 if inside else 0.0
-    diagnostics[o + 2] = V
-    diagnostics[o + 3] = V_null
-    diagnostics[o + 4] = sigma_min
-    diagnostics[o + 5] = 1.0 if mu2 > 0.0 else 0.0
-    diagnostics[o + 6] = segment
-    diagnostics[o + 7] = scalars[WIDENINGS]
-    diagnostics[o + 8] = 1.0 if saturated else 0.0
+        out.e[a], out.rho[a], out.lower[a], out.upper[a] = w.e[a], w.rho[0, a], w.lower[0, a], w.upper[0, a]
+        out.xi[a], out.z[a], out.task_force_hat[a] = w.xi[a], w.z[a], w.task_force_hat[a]
+    for c in range(w.lam.shape[0]):
+        out.lam[c] = w.lam[c]
+    for i in range(w.tau_hat.shape[0]):
+        out.tau_hat[i] = w.tau_hat[i]
+    out.margin[0] = np.min(w.margin)
+    out.inside[0] = 1.0 if inside else 0.0
+    out.V[0], out.V_null[0], out.sigma_min[0] = V, V_null, sigma_min
+    out.singular[0] = 1.0 if mu2 > 0.0 else 0.0
+    out.segment[0], out.widenings[0] = state.segment, state.widenings
+    out.saturated[0] = 1.0 if saturated else 0.0
+    return V
+
+
+@kernel
+def control_step(law: Any, reference: Any, v: FloatArray, q_or_error: FloatArray, t: float, dt: float) -> int:
+    """One PPC step: the torque into ``law.out.tau`` and the diagnostics into ``law.out``.
+
+    Args:
+        law: The controller's records (:mod:`nsppc.control.law_data`); ``law.model`` holds the terms of the
+            measured state (Pinocchio's passes ran on it).
+        reference: The reference at ``t`` (:func:`nsppc.control.law_data.new_reference`).
+        v: Measured joint velocity ``(n,)`` [rad/s].
+        q_or_error: With ``model.vector_space``, the measured configuration ``q`` ``(n,)``; otherwise the
+            posture error ``q ⊖ q_d`` from ``pin.difference``.
+        t: Time of the measurement [s].
+        dt: Time since the previous step [s] (0 at the first).
+
+    Returns:
+        :data:`DONE`; :data:`OUTSIDE` when the error left the funnel and ``state.clamp`` is off (nothing updated);
+        :data:`NOT_FINITE` when the step's ``V`` is not finite.
+    """
+    gains, model, state, out, w = law.gains, law.model, law.state, law.out, law.work
+    task_error(model, reference, v, q_or_error, w)  # 1. e, ė, J_e, J̇_e, b (§1) and q̃
+    inside = funnel(gains, state, t, w)  # 2. ρ (eq. 19), ξ and L̇ (eqs. 22-23)
+    if not inside and not state.clamp:
+        out.margin[0] = np.min(w.margin)  # how far outside, for the caller
+        return OUTSIDE
+    residual_velocity(gains, w)  # 3. z (eqs. 25, 28) and ë_d − b
+    sigma_min, mu2 = decomposition(gains, model, state, v, w)  # 4. Z, Mx, J# (eqs. 6-10, §12), damped (§8)
+    observe(gains, state, v, dt, w)  # 5. τ̂ (eq. 31 or the momentum observer) and J#ᵀτ̂
+    task_force(gains, w)  # 6. f = Mx (ë_c − b) (eq. 26)
+    null_space_torque(gains, model, state, v, w, out.tau_null)  # 7. M Z (λ̇_c − Ż# q̇) (eq. 32)
+    saturated = torque(gains, state, w, out.tau_null, out.tau)  # 8. τ (eqs. 11, 17), clipped (§11)
+    V = diagnose(gains, state, w, out, inside, sigma_min, mu2, saturated)
     return DONE if math.isfinite(V) else NOT_FINITE

@@ -1,23 +1,21 @@
 """Small dense linear algebra compiled with Numba: the kernels the control step is built from.
 
 The control law works on matrices of a few rows (a task of at most 6 dimensions, an arm of tens of joints). At
-these sizes NumPy's per-call overhead (about a microsecond per product, more for ``svd`` and ``inv``) dominates the
-arithmetic, so the step is one compiled function made of the loops below; none calls BLAS or LAPACK.
+these sizes NumPy's per-call overhead dominates the arithmetic, so the step is compiled code made of the loops
+below; none calls BLAS or LAPACK.
 
-Every function writes into arrays it is handed (``out`` arguments) or returns a scalar or a small new
-vector. All are compiled on first use and cached on disk (``cache=True``).
+Every function writes into arrays it is handed (``out`` arguments) or returns a new array or a scalar. All are
+compiled on first use and cached on disk (``cache=True``); with ``NUMBA_DISABLE_JIT=1`` they run as the Python
+they are written in.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import Any, cast
+from typing import Any
 
 import numba
 import numpy as np
-from numba.core import cgutils
-from numba.extending import intrinsic
 
 from nsppc.control import kernel_cache
 
@@ -27,40 +25,47 @@ FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 #: allow reassociating sums (so that dot products vectorise) and fused multiply-adds; they do not assume finite
 #: values (``inf`` and ``NaN`` keep their meaning: torque limits are ``inf`` when absent, NaN must propagate).
 kernel = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
-#: The same for small kernels that the control step calls: Numba inlines them into their callers (at its IR level).
-#: A call between compiled functions passes each array as a struct of several words, which costs more than these
-#: kernels' work; inlining them took the planar arm's control step from 3.75 to 3.09 µs in-kernel, for about 12 s
-#: more compiling into an empty cache (measured; inlining every kernel saved 0.2 µs more for two more minutes).
-inline_kernel = numba.njit(cache=True, nogil=True, inline="always", fastmath={"reassoc", "contract", "nsz", "arcp"})
 kernel_cache.refresh()  # before any kernel of the package is loaded from the cache
 
 
-def _untracked(typingctx: Any, array: Any) -> Any:
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        view = context.make_array(signature.args[0])(context, builder, value=args[0])
-        view.meminfo = cgutils.get_null_value(view.meminfo.type)  # type: ignore[no-untyped-call]
-        view.parent = cgutils.get_null_value(view.parent.type)  # type: ignore[no-untyped-call]
-        return view._getvalue()
+@kernel
+def mat_vec(A: FloatArray, x: FloatArray, out: FloatArray) -> None:
+    """``out = A x`` (``out`` must not be ``x``)."""
+    for i in range(A.shape[0]):
+        s = 0.0
+        for j in range(A.shape[1]):
+            s += A[i, j] * x[j]
+        out[i] = s
 
-    return array(array), codegen
+
+@kernel
+def mat_t_vec(A: FloatArray, x: FloatArray, out: FloatArray) -> None:
+    """``out = Aᵀ x`` along the rows of ``A`` (``out`` must not be ``x``)."""
+    for j in range(A.shape[1]):
+        out[j] = 0.0
+    for i in range(A.shape[0]):
+        xi = x[i]
+        for j in range(A.shape[1]):
+            out[j] += A[i, j] * xi
 
 
-#: ``untracked(array)``: ``array`` as a view that Numba does not reference-count (compiled code only).
-#:
-#: Every view a kernel makes of an array (a slice, a row, a reshape) and every array it hands to a function it calls
-#: takes a reference on the array's memory and gives it back later: an atomic increment and decrement each, which
-#: was more than half of the control step's in-kernel time (about 100 views of its memory; 3.46 → 1.44 µs on the
-#: planar arm, measured). Views of an untracked array carry no memory owner, so Numba skips both. The caller keeps
-#: the array alive for the whole call, so a kernel may use this on its arguments as long as no view of them
-#: outlives the call (none is returned or stored).
-untracked = cast(Callable[[FloatArray], FloatArray], intrinsic(_untracked))
+@kernel
+def sym_vec(A: FloatArray, x: FloatArray, out: FloatArray) -> None:
+    """``out = A x`` for a symmetric ``A``, read by columns (contiguous for Pinocchio's column-major matrices)."""
+    n = x.shape[0]
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += A[j, i] * x[j]
+        out[i] = s
+
 
 #: Off-diagonal size, relative to the diagonal, below which a Jacobi rotation is skipped.
 _JACOBI_TOLERANCE = 1e-15
 _JACOBI_SWEEPS = 60
 
 
-@inline_kernel
+@kernel
 def cholesky(A: FloatArray, L: FloatArray) -> bool:
     """Lower Cholesky factor ``L`` of the symmetric matrix ``A`` (only its lower triangle is read).
 
@@ -86,7 +91,7 @@ def cholesky(A: FloatArray, L: FloatArray) -> bool:
     return True
 
 
-@inline_kernel
+@kernel
 def cholesky_solve(L: FloatArray, b: FloatArray, out: FloatArray) -> None:
     """``out = (L Lᵀ)⁻¹ b`` for a lower Cholesky factor ``L`` (``out`` may be ``b``).
 
@@ -105,7 +110,7 @@ def cholesky_solve(L: FloatArray, b: FloatArray, out: FloatArray) -> None:
             out[k] -= L[i, k] * x
 
 
-@inline_kernel
+@kernel
 def spd_inverse(L: FloatArray, out: FloatArray, column: FloatArray) -> None:
     """``out = (L Lᵀ)⁻¹``, exactly symmetric, from a lower Cholesky factor; ``column`` is scratch ``(n,)``."""
     n = L.shape[0]
@@ -120,7 +125,7 @@ def spd_inverse(L: FloatArray, out: FloatArray, column: FloatArray) -> None:
             out[i, j] = out[j, i]
 
 
-@inline_kernel
+@kernel
 def householder(At: FloatArray, U: FloatArray, R: FloatArray) -> None:
     """Householder QR ``A = Q [R; 0]`` of a tall ``A`` (n × m, n >= m), handed transposed and overwritten.
 
@@ -164,7 +169,7 @@ def householder(At: FloatArray, U: FloatArray, R: FloatArray) -> None:
             R[k, j] = 0.0
 
 
-@inline_kernel
+@kernel
 def apply_q(U: FloatArray, x: FloatArray, count: int) -> None:
     """``x ← H_0 H_1 … H_(count−1) x`` for the reflectors of :func:`householder`, in place.
 
@@ -196,7 +201,7 @@ def householder_qr(A: FloatArray, Q: FloatArray, R: FloatArray) -> None:
     form_q(U, Q)
 
 
-@inline_kernel
+@kernel
 def form_q(U: FloatArray, Q: FloatArray) -> None:
     """The full orthogonal factor ``Q`` (n × n) of the reflectors ``U`` of :func:`householder` (allocates)."""
     m, n = U.shape
@@ -269,7 +274,7 @@ def smallest_singular_value(R: FloatArray, work: FloatArray) -> float:
     return warm_smallest_singular_value(R, work, np.eye(R.shape[0]))
 
 
-@inline_kernel
+@kernel
 def warm_smallest_singular_value(R: FloatArray, work: FloatArray, V: FloatArray) -> float:
     """:func:`smallest_singular_value` started from the right rotation ``V`` of a previous, nearby ``R``.
 

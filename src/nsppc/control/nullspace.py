@@ -39,7 +39,6 @@ from nsppc.control.linalg import (
     apply_q,
     form_q,
     householder,
-    inline_kernel,
     kernel,
     smallest_singular_value,
     symmetric_eig,
@@ -66,7 +65,7 @@ class SingularityDamping:
         return float(damping_kernel(float(sigma_min), float(self.threshold), float(self.max_damping)))
 
 
-@inline_kernel
+@kernel
 def damping_kernel(sigma_min: float, threshold: float, max_damping: float) -> float:
     """Squared damping ``μ²`` of :class:`SingularityDamping` for the smallest singular value ``sigma_min``."""
     if sigma_min >= threshold:

@@ -4,8 +4,8 @@ Both estimate ``τ_d`` in the paper's convention ``M q̈ + C q̇ + g + τ_d = τ
 estimate's effect on the task, ``J M⁻¹ τ̂`` (eq. 26 corrected), so the null-space part of the disturbance is left
 to the null-space spring: the body stays compliant.
 
-Each observer keeps its state in one array (a row per quantity) and advances it with :func:`update_kernel`, the
-compiled law the control step calls directly; the classes own the state and call the same kernel.
+Each observer keeps its state in one array (a row per quantity) that the control step advances with
+:func:`update_kernel` (:func:`nsppc.control.law.observe`); the classes own that state and the observer's gains.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
-from nsppc.control.linalg import inline_kernel
+from nsppc.control.linalg import kernel
 from nsppc.model.robot import Terms
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
@@ -31,20 +31,6 @@ class DisturbanceObserver(Protocol):
 
     def reset(self, terms: Terms) -> None:
         """Start from the measured state's terms with a zero estimate."""
-
-    def update(self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray) -> None:
-        """Advance the estimate by ``dt`` [s].
-
-        Args:
-            dt: Time since the previous update [s] (0 at the first step).
-            terms: Terms of the current measured state.
-            Jsharp: ``J#`` of the current state ``(n, m)``.
-            z: Current residual task velocity ``(m,)``.
-            tau: Torque applied since the previous update ``(n,)`` [N m].
-        """
-
-    def undo(self) -> None:
-        """Take the last update back when the torque computed with it had to be clipped (anti-windup)."""
 
     @property
     def kind(self) -> int:
@@ -70,7 +56,7 @@ _TAU_HAT, _BEFORE = 0, 1
 _RESIDUAL, _INTEGRAL, _P0, _DRIFT = 0, 1, 2, 3
 
 
-@inline_kernel
+@kernel
 def update_kernel(
     kind: int,
     state: FloatArray,
@@ -83,7 +69,7 @@ def update_kernel(
     drift: FloatArray,
     tau: FloatArray,
 ) -> None:
-    """Advance an observer's ``state`` by ``dt`` [s] (see :meth:`DisturbanceObserver.update`).
+    """Advance an observer's ``state`` by ``dt`` [s] (``docs/derivation.md`` §5).
 
     Args:
         kind: :data:`NONE`, :data:`ADAPTIVE` (eq. 31) or :data:`MOMENTUM`.
@@ -118,7 +104,7 @@ def update_kernel(
             state[_DRIFT, i] = drift[i]
 
 
-@inline_kernel
+@kernel
 def estimate_kernel(kind: int, state: FloatArray, out: FloatArray) -> None:
     """The estimate ``τ̂_d`` [N m] of an observer's ``state`` into ``out``."""
     for i in range(out.shape[0]):
@@ -130,7 +116,7 @@ def estimate_kernel(kind: int, state: FloatArray, out: FloatArray) -> None:
             out[i] = 0.0
 
 
-@inline_kernel
+@kernel
 def undo_kernel(kind: int, state: FloatArray) -> None:
     """Take the last update back (adaptive only: the momentum residual integrates the torque applied)."""
     if kind == ADAPTIVE:
@@ -170,25 +156,6 @@ class _Observer:
         estimate_kernel(self.kind, self._state, out)
         return out
 
-    def update(self, dt: float, terms: Terms, Jsharp: FloatArray, z: FloatArray, tau: FloatArray) -> None:
-        """Advance the estimate by ``dt`` [s] (see :class:`DisturbanceObserver`)."""
-        update_kernel(
-            self.kind,
-            self._state,
-            self._gain_matrix,
-            self._rate,
-            float(dt),
-            np.asarray(Jsharp, dtype=float),
-            np.asarray(z, dtype=float),
-            terms.M @ terms.v,
-            terms.C.T @ terms.v - terms.g,
-            np.asarray(tau, dtype=float),
-        )
-
-    def undo(self) -> None:
-        """Take the last update back (its step's torque was clipped)."""
-        undo_kernel(self.kind, self._state)
-
 
 class NoObserver(_Observer):
     """No estimate: ``τ̂_d = 0``."""
@@ -209,7 +176,8 @@ class AdaptiveObserver(_Observer):
     ``½ zᵀ Mx z + ½ τ̃ᵀ Γ τ̃`` for a constant ``τ_d``. It only learns the part of ``τ_d`` that reaches the task.
 
     Anti-windup (conditional integration): when the torque computed with the new estimate is clipped, the
-    controller calls :meth:`undo`, so that no step whose torque saturates is learned from. Under saturation ``z``
+    control step takes the update back (:func:`undo_kernel`), so that no step whose torque saturates is learned
+    from. Under saturation ``z``
     grows because the actuators cannot follow, not because of a disturbance.
 
     Args:
@@ -238,7 +206,7 @@ class MomentumObserver(_Observer):
     ``r = K_O (p − p(0) − ∫ (τ + Cᵀ q̇ − g + r) ds)`` obeys ``ṙ = K_O (−τ_d − r)``: a first-order filter of the
     external torque ``−τ_d`` with rate ``K_O``, needing no acceleration. The estimate is ``τ̂_d = −r``. The
     integral is explicit Euler over each period, and ``tau`` is the applied (clipped) torque, so saturation needs
-    no special care (:meth:`undo` does nothing).
+    no special care (:func:`undo_kernel` leaves it alone).
 
     Args:
         gain: Observer rate ``K_O`` [1/s] (time constant ``1/K_O``).

@@ -22,192 +22,38 @@ from __future__ import annotations
 import dataclasses
 import math
 import warnings
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from nsppc.control import law as law
+from nsppc.control import law
 from nsppc.control.funnel import Funnel, FunnelSpec
-from nsppc.control.nullspace import NullSpaceBasis, SingularityDamping
-from nsppc.control.observers import OBSERVERS, AdaptiveObserver, DisturbanceObserver, MomentumObserver, NoObserver
+from nsppc.control.law_data import (
+    diagnostics_layout,
+    new_gains,
+    new_law,
+    new_model,
+    new_outputs,
+    new_reference,
+    new_state,
+    restart_funnel,
+    set_recovery,
+)
+from nsppc.control.law_work import new_work
+from nsppc.control.observers import AdaptiveObserver, DisturbanceObserver, MomentumObserver, NoObserver
+from nsppc.control.ppc_params import PPCParams, diagonal_gain, gain_matrix
 from nsppc.control.protocol import Command, Diagnostics, check_measured_state, register_controller
 from nsppc.control.reference import Plan, Reference, RefSample
-from nsppc.control.task import check_reference, error_of
-from nsppc.errors import ControllerError, NsppcWarning, list_choices
+from nsppc.control.sample_time import SAMPLE_TIME_LIMIT, sample_time_warnings
+from nsppc.control.task import check_reference
+from nsppc.errors import ControllerError, NsppcWarning
 from nsppc.model.robot import Robot
 
+__all__ = ["SAMPLE_TIME_LIMIT", "PPCController", "PPCParams", "diagnostics_layout"]
+
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
-FUNNEL_RECOVERIES: tuple[str, ...] = ("widen", "clamp")
-#: ``ω · dt`` above which a mode of the sampled loop is reported as too fast for the control period.
-SAMPLE_TIME_LIMIT = 0.15
-Gain = float | tuple[float, ...] | tuple[tuple[float, ...], ...]
 _NO_ROTATION = np.eye(3)
 _new_tuple = tuple.__new__
-
-
-def _memory_block(memory: FloatArray, layout: dict[str, tuple[int, int]], name: str) -> FloatArray:
-    """The block ``name`` of the kernel's memory (a view; :func:`nsppc.control.law.memory_layout`)."""
-    start, size = layout[name]
-    return memory[start : start + size]
-
-
-def gain_matrix(value: Gain | FloatArray, size: int, name: str) -> FloatArray:
-    """A symmetric positive definite gain matrix from a scalar, a diagonal or a full matrix.
-
-    Raises:
-        ControllerError: Wrong size, not finite, not symmetric or not positive definite.
-    """
-    array = np.asarray(value, dtype=float)
-    if array.ndim == 0:
-        matrix = float(array) * np.eye(size)
-    elif array.shape == (size,):
-        matrix = np.diag(array)
-    elif array.shape == (size, size):
-        matrix = array
-    else:
-        raise ControllerError(f"{name} must be a scalar, {size} diagonal entries or {size}x{size}, got {array.shape}")
-    if not np.all(np.isfinite(matrix)):
-        raise ControllerError(f"{name} must be finite, got {matrix.tolist()}")
-    if not np.allclose(matrix, matrix.T, rtol=1e-9, atol=1e-12):
-        raise ControllerError(f"{name} must be symmetric, got {matrix.tolist()}")
-    eigenvalues = np.linalg.eigvalsh(matrix)
-    if eigenvalues[0] <= 0:
-        raise ControllerError(f"{name} must be positive definite, its eigenvalues are {eigenvalues.tolist()}")
-    return matrix
-
-
-def check_gain(value: Gain | None, name: str) -> None:
-    """Check a gain whose size is only known with the robot: a positive scalar, positive diagonal, or SPD matrix.
-
-    Raises:
-        ControllerError: Not finite, not positive, not square, not symmetric or not positive definite.
-    """
-    if value is None:
-        return
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ControllerError(f"{name} must be a number, a list of numbers or a matrix, got {value!r}") from None
-    if array.ndim > 2 or (array.ndim == 2 and array.shape[0] != array.shape[1]):
-        raise ControllerError(f"{name} must be a scalar, a diagonal or a square matrix, got shape {array.shape}")
-    size = 1 if array.ndim == 0 else array.shape[0]
-    gain_matrix(array, size, name)
-
-
-def _diagonal_gain(value: Gain, size: int, name: str) -> FloatArray:
-    """Positive weights from one value or ``size`` values (a diagonal gain kept as a vector)."""
-    array = np.asarray(value, dtype=float)
-    if array.ndim > 1:
-        raise ControllerError(f"{name} must be one value or {size} values (a diagonal), got shape {array.shape}")
-    return np.diag(gain_matrix(array, size, name)).copy()
-
-
-def _positive(value: float, name: str, unit: str) -> None:
-    if not (np.isfinite(value) and value > 0):
-        raise ControllerError(f"{name} must be > 0 {unit}, got {value}")
-
-
-@dataclass(frozen=True)
-class PPCParams:
-    """Gains and funnel of :class:`PPCController`. Defaults work on the planar arm and the Panda.
-
-    Gains that multiply an inertia are given as rates or natural frequencies and turned into matrices from the
-    robot's inertias at run time, so one default serves arms whose inertias differ by orders of magnitude.
-
-    Attributes:
-        funnel: The task funnel. Its ``rho_inf`` and ``rho0`` apply to position rows [m]; for the pose task give
-            6 entries, or one entry for the position rows and :attr:`orientation_rho_inf` for the rotation rows.
-        orientation_rho_inf: ρ∞ of the orientation rows of the pose task when ``funnel.rho_inf`` is one value
-            [rad].
-        k1: Convergence rate of the transformed error (eq. 28) [1/s].
-        barrier_weight: Weights ``P`` (one per task row, or one value) of ``V1 = ½ ξᵀ P ξ`` (eq. 34 has ``P = I``),
-            which scale the funnel's barrier force ``L̇ P ξ / ρ`` [N m or N m rad]; ``None`` chooses
-            ``P_i = (barrier_frequency · ρ∞_i / L̇(0))² / (J M⁻¹ Jᵀ)_ii`` at ``q0``, so that the barrier's stiffness
-            near zero error at ``ρ = ρ∞`` is ``barrier_frequency²`` times the task inertia on every arm.
-        barrier_frequency: Natural frequency of the inertia-scaled barrier [rad/s].
-        kp: Task damping ``Kp`` (eq. 26) as a scalar, diagonal or matrix [N s/m]; ``None`` uses
-            ``Kp = kp_rate · Mx(q)`` at each step.
-        kp_rate: Rate of the inertia-scaled ``Kp`` [1/s].
-        observer: ``"adaptive"`` (eq. 31), ``"momentum"`` (generalized momentum) or ``"none"``.
-        gamma: The adaptive observer's ``Γ`` (eq. 31) as scalar, diagonal or matrix; ``None`` uses
-            ``Γ⁻¹ = observer_rate · M(q0)`` at reset.
-        observer_rate: Rate of the inertia-scaled adaptive observer [1/s].
-        momentum_gain: Rate ``K_O`` of the momentum observer [1/s].
-        null_frequency: Natural frequency of the null-space posture spring [rad/s]: ``Kv = ω² M(q_d)``.
-        null_damping: Damping ratio of the null space: ``Kλ = 2 ζ ω Mλ(q)``.
-        kv: Joint stiffness ``Kv`` (eq. 32) [N m/rad] overriding :attr:`null_frequency`.
-        klam: Null-space damping ``Kλ`` (eq. 32) overriding :attr:`null_damping` (r×r).
-        posture: Desired posture ``q_d`` of the null-space spring; ``None`` uses the configuration at reset.
-        singularity: Damping of the inverses near singular configurations.
-        control_period: The control period the controller will run at [s], if known in advance. It caps the
-            inertia-scaled barrier at ``max_barrier_step / control_period`` and runs the sample-time check at
-            reset; otherwise the check runs on the first measured period.
-        max_barrier_step: Largest ``barrier_frequency · control_period`` the inertia-scaled barrier is allowed
-            [-]; the Panda's pose task diverged at 0.2 and held at 0.1 (1 ms, measured).
-        funnel_recovery: What happens when the error reaches a funnel bound (the sampled loop can overshoot a
-            barrier that is too stiff for its period): ``"widen"`` restarts the funnel around the current error
-            (ρ0 = ρ∞ + rho0_margin·|e|) with ρ∞ multiplied by ``widen_factor`` for the rest of the run, counted
-            in the ``widenings`` diagnostic; ``"clamp"`` keeps the funnel
-            and clamps the transformed error just inside the bound (flagged by ``inside`` = 0).
-        widen_factor: Factor (>= 1) on ρ∞ at each widening [-].
-        torque_limits: Actuator limits per joint [N m]; the torque is clipped to them and, while a joint is
-            clipped, the adaptive observer stops integrating (conditional-integration anti-windup). ``None``:
-            no limits.
-    """
-
-    funnel: FunnelSpec = field(default_factory=FunnelSpec)
-    orientation_rho_inf: float = 0.05
-    k1: float = 10.0
-    barrier_weight: Gain | None = None
-    barrier_frequency: float = 100.0
-    kp: Gain | None = None
-    kp_rate: float = 20.0
-    observer: str = "adaptive"
-    gamma: Gain | None = None
-    observer_rate: float = 1000.0
-    momentum_gain: float = 50.0
-    null_frequency: float = 8.0
-    null_damping: float = 1.0
-    kv: Gain | None = None
-    klam: Gain | None = None
-    posture: tuple[float, ...] | None = None
-    singularity: SingularityDamping = field(default_factory=SingularityDamping)
-    control_period: float | None = None
-    max_barrier_step: float = 0.1
-    funnel_recovery: str = "widen"
-    widen_factor: float = 2.0
-    torque_limits: tuple[float, ...] | None = None
-
-    def __post_init__(self) -> None:
-        _positive(self.k1, "k1", "[1/s]")
-        _positive(self.max_barrier_step, "max_barrier_step", "[-]")
-        if not (np.isfinite(self.widen_factor) and self.widen_factor >= 1.0):
-            raise ControllerError(f"widen_factor must be >= 1, got {self.widen_factor}")
-        if self.control_period is not None:
-            _positive(self.control_period, "control_period", "[s]")
-        if self.funnel_recovery not in FUNNEL_RECOVERIES:
-            raise ControllerError(
-                f"unknown funnel_recovery {self.funnel_recovery!r}; choose one of {list_choices(FUNNEL_RECOVERIES)}"
-            )
-        if self.torque_limits is not None:
-            for i, limit in enumerate(self.torque_limits):
-                _positive(limit, f"torque_limits[{i}]", "[N m]")
-        _positive(self.kp_rate, "kp_rate", "[1/s]")
-        _positive(self.barrier_frequency, "barrier_frequency", "[rad/s]")
-        _positive(self.observer_rate, "observer_rate", "[1/s]")
-        _positive(self.momentum_gain, "momentum_gain", "[1/s]")
-        _positive(self.null_frequency, "null_frequency", "[rad/s]")
-        _positive(self.null_damping, "null_damping", "[-]")
-        _positive(self.orientation_rho_inf, "orientation_rho_inf", "[rad]")
-        for name in ("kp", "gamma", "kv", "klam", "barrier_weight"):
-            check_gain(getattr(self, name), name)
-        if self.barrier_weight is not None and np.ndim(self.barrier_weight) > 1:
-            raise ControllerError("barrier_weight must be one value or one per task row (a diagonal)")
-        if self.observer not in OBSERVERS:
-            raise ControllerError(f"unknown observer {self.observer!r}; choose one of {list_choices(OBSERVERS)}")
-
-
 class PPCController:
     """Null-space prescribed-performance controller (a :class:`nsppc.control.protocol.Controller`).
 
@@ -236,7 +82,7 @@ class PPCController:
         self.funnel_spec = p.funnel.for_task(robot.task_dim, p.orientation_rho_inf)
         self._kp = None if p.kp is None else gain_matrix(p.kp, m, "kp")
         self._barrier_fixed = (
-            None if p.barrier_weight is None else _diagonal_gain(p.barrier_weight, m, "barrier_weight")
+            None if p.barrier_weight is None else diagonal_gain(p.barrier_weight, m, "barrier_weight")
         )
         self.P = np.ones(m)
         self._kv_fixed = None if p.kv is None else gain_matrix(p.kv, n, "kv")
@@ -246,7 +92,6 @@ class PPCController:
         )
         if p.posture is not None and len(p.posture) != robot.nq:
             raise ControllerError(f"posture must have {robot.nq} entries, got {len(p.posture)}")
-        self.basis = NullSpaceBasis(p.singularity)
         self.plan: Plan | None = None
         self.funnel: Funnel | None = None
         self.observer: DisturbanceObserver = NoObserver(n)
@@ -277,34 +122,11 @@ class PPCController:
         return np.sqrt(self.P / self._row_inertia) * self._slope0 / self._rho_inf
 
     def sample_time_warnings(self, dt: float) -> list[str]:
-        """What the control period ``dt`` [s] cannot hold: modes with ``ω · dt`` beyond :data:`SAMPLE_TIME_LIMIT`.
-
-        The discrete-time limit depends on the task inertia through the barrier (a light wrist makes the same
-        ``P`` much stiffer), so it is checked per task row. The ``kp``, ``k1`` and null-space rates are checked
-        against ``rate · dt <= 0.5``.
-        """
+        """What the control period ``dt`` [s] cannot hold (:func:`nsppc.control.sample_time.sample_time_warnings`)."""
         p = self.params
-        messages = []
-        for i, omega in enumerate(self.barrier_frequencies()):
-            if omega * dt > SAMPLE_TIME_LIMIT:
-                messages.append(
-                    f"task row {i}: the funnel barrier's natural frequency is {omega:.3g} rad/s; at a control period "
-                    f"of {dt:.3g} s (omega*dt = {omega * dt:.2f} > {SAMPLE_TIME_LIMIT}) the sampled loop can leave "
-                    "the funnel or diverge: lower barrier_weight or barrier_frequency, raise rho_inf, or shorten "
-                    "the period"
-                )
         kp_rate = p.kp_rate if self._kp is None else float(np.max(np.linalg.eigvals(self._kp / self._row_inertia).real))
-        for name, rate in (
-            ("kp", kp_rate),
-            ("k1", p.k1 * self._slope0),
-            ("null space", 2 * p.null_damping * p.null_frequency),
-        ):
-            if rate * dt > 0.5:
-                messages.append(
-                    f"{name}: its rate {rate:.3g} 1/s is too fast for a control period of {dt:.3g} s "
-                    f"(rate*dt = {rate * dt:.2f} > 0.5)"
-                )
-        return messages
+        rates = {"kp": kp_rate, "k1": p.k1 * self._slope0, "null space": 2 * p.null_damping * p.null_frequency}
+        return sample_time_warnings(self.barrier_frequencies(), rates, dt)
 
     def _active_spec(self) -> FunnelSpec:
         """The funnel spec in force: the task's, with ρ∞ widened after each recovery."""
@@ -351,7 +173,6 @@ class PPCController:
         self._checked_period = False
         if p.control_period is not None:
             self._report(self.sample_time_warnings(p.control_period))
-        self.basis.reset()
         if p.observer == "adaptive":
             Gamma_inv: FloatArray = (
                 self._gamma_inv_fixed
@@ -375,96 +196,113 @@ class PPCController:
         self._prepare_kernel()
 
     def _prepare_kernel(self) -> None:
-        """The memory :func:`nsppc.control.law.control_step` reads and writes, built once per reset.
-
-        The attributes below are views into its blocks (:func:`nsppc.control.law.memory_layout`).
-        """
+        """The arrays the control step reads and writes, made once per reset (:mod:`nsppc.control.law_data`)."""
         p = self.params
         n, m = self.robot.nv, self.robot.task_dim
         r = n - m
-        layout = law.memory_layout(n, m)
-        memory = np.zeros(sum(size for _, size in layout.values()))
-
-        def block(name: str, *shape: int) -> FloatArray:
-            return _memory_block(memory, layout, name).reshape(shape or (layout[name][1],))
-
-        narrow = block("narrow", layout["narrow"][1] // m, m)
-        wide = block("wide", layout["wide"][1] // n, n)
-        block("P")[:] = self.P
-        if self._kp is not None:
-            narrow[law.KP_ROW : law.KP_ROW + m] = self._kp
-        narrow[law.KP_ROW + m : law.KP_ROW + 2 * m] = np.eye(m)  # σ_min's warm start
-        if self._klam is not None:
-            block("Klam")[:] = self._klam.ravel()
-        block("limits")[:] = np.inf if self._limits is None else self._limits
-        wide[law.GAMMA_ROW : law.GAMMA_ROW + n] = self.observer.gain_matrix
-        wide[n : 2 * n] = self.Kv
-        wide[2 * n + r] = self.posture if self.robot.is_vector_space else 0.0
-        wide[2 * n + r + 1] = self.robot.frame_support
-        wide[2 * n + r + 2 : 2 * n + r + 6, :3] = self.robot.frame_in_parent
-        scalars = block("scalars")
-        scalars[law.DECAY] = self.funnel_spec.decay
-        scalars[law.DELTA] = self.funnel_spec.delta
-        scalars[law.CLAMP] = 1.0 if p.funnel_recovery == "clamp" else 0.0
-        scalars[law.K1] = p.k1
-        scalars[law.KP_RATE] = p.kp_rate
-        scalars[law.FIXED_KP] = 0.0 if self._kp is None else 1.0
-        scalars[law.NULL_RATE] = 2.0 * p.null_damping * p.null_frequency
-        scalars[law.FIXED_KLAM] = 0.0 if self._klam is None else 1.0
-        scalars[law.THRESHOLD] = p.singularity.threshold
-        scalars[law.MAX_DAMPING] = p.singularity.max_damping
-        scalars[law.OBSERVER] = self.observer.kind
-        scalars[law.OBSERVER_RATE] = self.observer.rate
-        scalars[law.TASK_DIM] = m
-        scalars[law.VECTOR_SPACE] = 1.0 if self.robot.is_vector_space else 0.0
-        self._memory = memory
-        self._bind()
-        self._layout = law.diagnostics_layout(n, m)
+        self._gains: dict[str, Any] = {
+            "P": np.array(self.P, dtype=float),
+            "Kp": np.eye(m) if self._kp is None else np.array(self._kp, dtype=float),
+            "fixed_kp": self._kp is not None,
+            "kp_rate": float(p.kp_rate),
+            "k1": float(p.k1),
+            "Kv": np.ascontiguousarray(self.Kv, dtype=float),
+            "Klam": np.zeros((r, r)) if self._klam is None else np.array(self._klam, dtype=float),
+            "fixed_klam": self._klam is not None,
+            "null_rate": 2.0 * p.null_damping * p.null_frequency,  # Kλ = 2ζω Mλ (docs/derivation.md §1)
+            "Gamma_inv": np.ascontiguousarray(self.observer.gain_matrix, dtype=float),
+            "observer": int(self.observer.kind),
+            "observer_rate": float(self.observer.rate),
+            "limits": np.full(n, np.inf) if self._limits is None else np.array(self._limits, dtype=float),
+            "threshold": float(p.singularity.threshold),
+            "max_damping": float(p.singularity.max_damping),
+            "decay": float(self.funnel_spec.decay),
+            "delta": float(self.funnel_spec.delta),
+        }
+        self._state: dict[str, Any] = {
+            "rho0": np.zeros(m),
+            "rho_inf": np.zeros(m),
+            "sign": np.ones(m),
+            "Zt": np.zeros((r, n)),  # the null-space basis as rows Zᵀ
+            "V_sigma": np.eye(m),  # σ_min's warm start
+            "observer": self.observer.state,
+            "tau_previous": np.zeros(n),
+        }
+        self._layout = diagnostics_layout(n, m)
+        self._diagnostics = np.zeros(sum(max(size, 1) for _, size in self._layout.values()))
+        self._tau = np.zeros(n)
+        self._tau_null = np.zeros(n)
         self._position_rows = self.robot.position_rows
         self._vector_space = self.robot.is_vector_space
         self._margin_index = self._layout["margin"][0]
         self._inside_index = self._layout["inside"][0]
-        self._observer_state = self.observer.state
+        self._followed = False
+        self._clamps = p.funnel_recovery == "clamp"  # else the step reports OUTSIDE and the funnel widens
+        self._bind()
 
     def _bind(self) -> None:
-        """The views the step works through: into the kernel's memory, and into the robot's ``Data``.
+        """The compiled records of the step (:func:`nsppc.control.law_data.new_law`) on this controller's arrays.
 
         Made at each reset, and again when a copy or an unpickled controller is restored (:meth:`__setstate__`):
-        a copied view would no longer alias what it views.
+        the model's arrays are live views into this robot's Pinocchio ``Data``.
         """
-        n, m = self.robot.nv, self.robot.task_dim
-        layout, memory = law.memory_layout(n, m), self._memory
-        narrow = _memory_block(memory, layout, "narrow").reshape(-1, m)
-        wide = _memory_block(memory, layout, "wide").reshape(-1, n)
-        self._scalars = _memory_block(memory, layout, "scalars")
-        self._funnel_rows = narrow[law.FUNNEL_ROWS : law.FUNNEL_ROWS + 3]
-        self._Z = wide[2 * n : 2 * n + n - m].T  # the kernel keeps the basis as rows
-        self._diagnostics = _memory_block(memory, layout, "diagnostics")
-        self._tau = _memory_block(memory, layout, "tau")
-        # the step reads the frame's terms where Robot.dynamics_terms leaves them (live views into its Data)
-        self._joint_J, self._joint_Jdot, self._parent_rotation, self._parent_translation = self.robot.frame_views()
-        if self.basis._previous is not None:
-            self.basis._previous = self._Z
+        joint_J, joint_Jdot, parent_rotation, parent_translation = self.robot.frame_views()
+        data, n = self.robot.data, self.robot.nv
+        posture = self.posture if self.robot.is_vector_space else np.zeros(n)  # else q̃ comes from pin.difference
+        model = new_model(
+            M=data.M.T, C_T=data.C.T, g=data.g, joint_J=joint_J, joint_Jdot=joint_Jdot, parent_rotation=parent_rotation,
+            parent_translation=parent_translation, frame_in_parent=np.ascontiguousarray(self.robot.frame_in_parent),
+            support=self.robot.frame_support, posture=np.ascontiguousarray(posture, dtype=float),
+            vector_space=self.robot.is_vector_space,
+        )  # fmt: skip
+        views = {name: self._diagnostics[start : start + max(size, 1)] for name, (start, size) in self._layout.items()}
+        out = new_outputs(tau=self._tau, tau_null=self._tau_null, **views)
+        self._law_state = new_state(**self._state, clamp=self._clamps, follow=self._followed)
+        self._law = new_law(new_gains(**self._gains), model, self._law_state, out, new_work(n, self.robot.task_dim))
+        if self.funnel is not None:  # a restored controller goes on with its funnel
+            self._restart(self.funnel)
+            set_recovery(self._law_state, self._clamps, float(self.widenings))
+        self._reference_sample: RefSample | None = None
+        self._reference: Any = None
 
-    _VIEWS = ("_scalars", "_funnel_rows", "_Z", "_diagnostics", "_tau", "_joint_J", "_joint_Jdot",
-              "_parent_rotation", "_parent_translation")  # fmt: skip
+    _VIEWS = ("_law", "_law_state", "_reference", "_reference_sample")
 
     def __getstate__(self) -> dict[str, Any]:
-        """The controller without its views (for ``copy.deepcopy`` and pickle; :meth:`__setstate__` remakes them)."""
+        """The controller without its compiled records (for ``copy.deepcopy`` and pickle; :meth:`__setstate__`)."""
         return {key: value for key, value in self.__dict__.items() if key not in self._VIEWS}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        """Restore a copied or unpickled controller and remake its views into its own memory and robot."""
+        """Restore a copied or unpickled controller and remake its records on its own arrays and robot."""
         self.__dict__.update(state)
-        if "_memory" in state:
+        if "_state" in state:
             self._bind()
+
+    @property
+    def null_space_basis(self) -> FloatArray | None:
+        """The orthonormal null-space basis ``Z`` ``(n, r)`` of the last step (a copy), ``None`` before one."""
+        return np.array(self._state["Zt"].T) if getattr(self, "_followed", False) else None
+
+    @property
+    def null_space_torque(self) -> FloatArray:
+        """The last step's null-space torque ``M Z (λ̇_c − Ż# q̇)`` ``(n,)`` [N m] (a copy; eq. 32, §6)."""
+        return self._tau_null.copy()
+
+    def _restart(self, funnel: Funnel) -> None:
+        """Hand the funnel (eq. 19) to the step."""
+        restart_funnel(self._law_state, funnel.t0, funnel.rho0, funnel.rho_inf, funnel.sign, float(self._segment))
 
     def _start_funnel(self, funnel: Funnel) -> None:
         self.funnel = funnel
-        self._funnel_rows[0] = funnel.rho0
-        self._funnel_rows[1] = funnel.rho_inf
-        self._funnel_rows[2] = funnel.sign
-        self._scalars[law.T0] = funnel.t0
+        self._restart(funnel)
+
+    def _step_reference(self, ref: RefSample) -> Any:
+        """The reference record of a sample (the same record while the sample is the same, at rest)."""
+        if ref is not self._reference_sample:
+            rotation_d = _NO_ROTATION if ref.rotation is None else ref.rotation
+            self._reference = new_reference(ref.position, ref.velocity, ref.acceleration, rotation_d,
+                                            ref.angular_velocity, ref.angular_acceleration)  # fmt: skip
+            self._reference_sample = ref
+        return self._reference
 
     def compute(self, t: float, q: FloatArray, v: FloatArray) -> Command:
         """The torque for the measured state ``(q, v)`` at time ``t`` [s].
@@ -476,8 +314,8 @@ class PPCController:
             raise ControllerError("PPCController.compute called before reset")
         if not math.isfinite(t):
             raise ControllerError(f"measured time is not finite: {t}")
-        q, v = np.asarray(q, dtype=np.float64), np.asarray(v, dtype=np.float64)  # the kernel takes float arrays
-        M, C, g = self.robot.dynamics_terms(q, v)
+        q, v = np.asarray(q, dtype=np.float64), np.asarray(v, dtype=np.float64)  # the step takes float arrays
+        self.robot.dynamics_terms(q, v)  # the passes leave M, C, g and the joint Jacobians in the step's model
         ref = self.plan.sample(t)
         if t >= self._restart_at:
             restarts = self.plan.restarts
@@ -497,47 +335,53 @@ class PPCController:
         t_previous = self._t_previous
         if not self._checked_period and t_previous is not None and t > t_previous:
             self._report(self.sample_time_warnings(t - t_previous))
-        rotation_d = _NO_ROTATION if ref.rotation is None else ref.rotation
         q_or_error = q if self._vector_space else self.robot.difference(self.posture, q)  # q̃ formed in the step
-        arguments = (M, C, g, self._joint_J, self._joint_Jdot, self._parent_rotation, self._parent_translation,
-                     v, q_or_error, ref.position, ref.velocity, ref.acceleration, rotation_d, ref.angular_velocity,
-                     ref.angular_acceleration, self._observer_state, self._memory, t,
-                     0.0 if t_previous is None else t - t_previous, self.basis._previous is not None,
-                     float(self._segment))  # fmt: skip
-        status = law.control_step(*arguments)
+        reference = self._step_reference(ref)
+        dt = 0.0 if t_previous is None else t - t_previous
+        status = law.control_step(self._law, reference, v, q_or_error, t, dt)
         if status != law.DONE:  # one comparison on the common path
             if status == law.OUTSIDE:
-                # Degrade gracefully: restart the funnel around the error instead of pushing on a clamped
-                # barrier, and widen ρ∞ for the rest of the run: the barrier's stiffness goes as 1/ρ², so a loop
-                # that overshot it gets one it can hold (a sampled loop too slow for its barrier widens until it
-                # holds).
-                diagnostics = self._diagnostics
-                check_measured_state(q, v, t)
-                self.widenings += 1
-                self._rho_inf_scale *= self.params.widen_factor
-                e = self._error(q, v, ref)
-                self._start_funnel(dataclasses.replace(self._active_spec(), rho0=None).start(t, e))
-                scalars = self._scalars
-                scalars[law.WIDENINGS] = self.widenings
-                scalars[law.CLAMP] = 1.0  # the restarted funnel holds the error; never recurse
-                margin = diagnostics[self._margin_index]
-                status = law.control_step(*arguments)
-                scalars[law.CLAMP] = 0.0
-                # the step is reported against the funnel it violated
-                diagnostics[self._margin_index] = margin
-                diagnostics[self._inside_index] = 0.0
+                status = self._widen(t, q, v, ref, reference, q_or_error, dt)
             if status == law.NOT_FINITE:
                 check_measured_state(q, v, t)  # a non-finite measurement makes everything non-finite
-        self.basis._previous = self._Z
+        self._followed = True
         self._t_previous = t
-        # Command is a named tuple: built from its fields without its Python-level __new__ (0.1 µs less)
+        # Command is a named tuple: built from its fields without its Python-level __new__
         return _new_tuple(Command, (self._tau.copy(), Diagnostics(self._diagnostics.copy(), self._layout)))
 
+    def _widen(
+        self, t: float, q: FloatArray, v: FloatArray, ref: RefSample, reference: Any, q_or_error: FloatArray, dt: float
+    ) -> int:
+        """Degrade gracefully when the error left the funnel (``docs/derivation.md`` §11).
+
+        The funnel restarts around the error instead of pushing on a clamped barrier, and ρ∞ widens for the rest
+        of the run: the barrier's stiffness goes as 1/ρ², so a loop that overshot it gets one it can hold. The
+        step is reported against the funnel it violated.
+        """
+        check_measured_state(q, v, t)
+        diagnostics = self._diagnostics
+        self.widenings += 1
+        self._rho_inf_scale *= self.params.widen_factor
+        e = self._error(q, v, ref)
+        self._start_funnel(dataclasses.replace(self._active_spec(), rho0=None).start(t, e))
+        set_recovery(self._law_state, True, float(self.widenings))  # the restarted funnel holds the error
+        margin = diagnostics[self._margin_index]
+        status = int(law.control_step(self._law, reference, v, q_or_error, t, dt))
+        set_recovery(self._law_state, self._clamps, float(self.widenings))
+        diagnostics[self._margin_index] = margin
+        diagnostics[self._inside_index] = 0.0
+        return status
+
     def _error(self, q: FloatArray, v: FloatArray, ref: RefSample) -> FloatArray:
-        """The task error ``e`` of the state against a reference sample (where a funnel starts; rare)."""
-        m = self.robot.task_dim
-        _, _, _, J6, J6dot, placement = self.robot.pinocchio_terms(q, v)  # after it, the step's views hold again
-        return error_of(J6[:m], J6dot[:m], placement[:3, 3], placement[:3, :3], v, ref).e
+        """The task error ``e`` of the state against a reference sample (where a funnel starts; rare).
+
+        The step's own first part (:func:`nsppc.control.law.task_error`), on the terms of ``(q, v)`` that
+        :meth:`compute` left in the model.
+        """
+        q_or_error = q if self._vector_space else self.robot.difference(self.posture, q)
+        e = np.empty(self.robot.task_dim)
+        law.task_error_into(self._law, self._step_reference(ref), v, q_or_error, e)
+        return e
 
 
 @register_controller("ppc", PPCParams)

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from nsppc.control.linalg import inline_kernel
+from nsppc.control.linalg import kernel
 from nsppc.control.reference import RefSample
 from nsppc.control.so3 import inv_left_jacobian_dot_into, inv_left_jacobian_into, log3_into
 from nsppc.errors import ControllerError
@@ -53,7 +53,7 @@ class TaskError:
     bias: FloatArray
 
 
-@inline_kernel
+@kernel
 def error_kernel(
     J: FloatArray,
     Jdot: FloatArray,

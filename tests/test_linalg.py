@@ -1,8 +1,7 @@
-"""The compiled kernels of the control step against NumPy (linear algebra, aligned basis, joint-space law)."""
+"""The small dense kernels (nsppc.control.linalg) and the aligned null-space basis against NumPy."""
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -15,7 +14,6 @@ from nsppc.control.linalg import (
     smallest_singular_value,
     spd_inverse,
     symmetric_eig,
-    untracked,
 )
 from nsppc.control.nullspace import basis_kernel
 
@@ -37,29 +35,6 @@ def test_small_dense_kernels_match_numpy(seed: int, n: int) -> None:
     np.testing.assert_allclose(np.sort(values), np.linalg.eigvalsh(S), rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(vectors @ np.diag(values) @ vectors.T, S, atol=1e-10 * np.abs(S).max())
     assert smallest_singular_value(A, np.empty((n, n))) == pytest.approx(np.linalg.svd(A)[1][-1], rel=1e-9, abs=1e-13)
-
-
-@numba.njit
-def _through_untracked(A: np.ndarray, tracked: bool) -> float:
-    view = A if tracked else untracked(A)
-    rows = view[1:]  # a view of a view
-    rows[0, 0] = 7.0  # writes reach A
-    return float(rows.sum()) + rows.shape[0] + rows.strides[-1]
-
-
-@pytest.mark.parametrize("layout", ["C", "F", "strided"])
-def test_an_untracked_view_sees_and_writes_the_same_memory(layout: str) -> None:
-    # The control step reads its arrays through views without reference counting: the same data, shape and
-    # strides, and writes that land in the caller's array, for any layout.
-    base = np.arange(24.0).reshape(4, 6)
-
-    def make() -> np.ndarray:
-        return {"C": base.copy(), "F": np.asfortranarray(base), "strided": base.copy()[:, ::2]}[layout]
-
-    A, B = make(), make()
-    assert _through_untracked(A, False) == _through_untracked(B, True)
-    np.testing.assert_array_equal(A, B)
-    assert A[1, 0] == 7.0
 
 
 def test_cholesky_refuses_an_indefinite_matrix() -> None:
@@ -143,22 +118,6 @@ def test_polar_alignment_by_series_and_by_eigenvectors_agree_with_procrustes(ste
     assert basis_kernel(J1, Z, True, np.empty((n, n)), np.empty((m, m)))
     np.testing.assert_allclose(Z, expected, atol=1e-12)
     np.testing.assert_allclose(Z.T @ Z, np.eye(n - m), atol=1e-14)
-
-
-def test_the_control_step_refuses_a_memory_of_the_wrong_size() -> None:
-    from nsppc.control import law as law
-
-    n, m = 3, 2
-    layout = law.memory_layout(n, m)
-    memory = np.zeros(sum(size for _, size in layout.values()) - 1)
-    memory[law.TASK_DIM] = m
-    zeros = np.zeros(n)
-    with pytest.raises(ValueError, match="memory does not have the size of memory_layout"):
-        law.control_step(
-            np.eye(n), np.zeros((n, n)), zeros, np.zeros((6, n)), np.zeros((6, n)), np.eye(3), np.zeros(3), zeros,
-            zeros, np.zeros(2), np.zeros(2), np.zeros(2), np.eye(3), np.zeros(3), np.zeros(3), np.zeros((2, n)),
-            memory, 0.0, 0.0, False, 0.0,
-        )  # fmt: skip
 
 
 def test_a_warm_started_smallest_singular_value_equals_the_cold_one() -> None:

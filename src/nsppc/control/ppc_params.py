@@ -1,0 +1,178 @@
+"""The gains and funnel of :class:`nsppc.control.ppc.PPCController`, validated when they are made.
+
+Gains that multiply an inertia are given as rates or natural frequencies and turned into matrices from the
+robot's inertias at reset (``docs/derivation.md`` §1), so one default serves arms whose inertias differ by orders
+of magnitude.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from nsppc.control.funnel import FunnelSpec
+from nsppc.control.nullspace import SingularityDamping
+from nsppc.control.observers import OBSERVERS
+from nsppc.errors import ControllerError, list_choices
+
+FloatArray = np.ndarray[Any, np.dtype[np.float64]]
+FUNNEL_RECOVERIES: tuple[str, ...] = ("widen", "clamp")
+Gain = float | tuple[float, ...] | tuple[tuple[float, ...], ...]
+
+
+def gain_matrix(value: Gain | FloatArray, size: int, name: str) -> FloatArray:
+    """A symmetric positive definite gain matrix from a scalar, a diagonal or a full matrix.
+
+    Raises:
+        ControllerError: Wrong size, not finite, not symmetric or not positive definite.
+    """
+    array = np.asarray(value, dtype=float)
+    if array.ndim == 0:
+        matrix = float(array) * np.eye(size)
+    elif array.shape == (size,):
+        matrix = np.diag(array)
+    elif array.shape == (size, size):
+        matrix = array
+    else:
+        raise ControllerError(f"{name} must be a scalar, {size} diagonal entries or {size}x{size}, got {array.shape}")
+    if not np.all(np.isfinite(matrix)):
+        raise ControllerError(f"{name} must be finite, got {matrix.tolist()}")
+    if not np.allclose(matrix, matrix.T, rtol=1e-9, atol=1e-12):
+        raise ControllerError(f"{name} must be symmetric, got {matrix.tolist()}")
+    eigenvalues = np.linalg.eigvalsh(matrix)
+    if eigenvalues[0] <= 0:
+        raise ControllerError(f"{name} must be positive definite, its eigenvalues are {eigenvalues.tolist()}")
+    return matrix
+
+
+def check_gain(value: Gain | None, name: str) -> None:
+    """Check a gain whose size is only known with the robot: a positive scalar, positive diagonal, or SPD matrix.
+
+    Raises:
+        ControllerError: Not finite, not positive, not square, not symmetric or not positive definite.
+    """
+    if value is None:
+        return
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ControllerError(f"{name} must be a number, a list of numbers or a matrix, got {value!r}") from None
+    if array.ndim > 2 or (array.ndim == 2 and array.shape[0] != array.shape[1]):
+        raise ControllerError(f"{name} must be a scalar, a diagonal or a square matrix, got shape {array.shape}")
+    size = 1 if array.ndim == 0 else array.shape[0]
+    gain_matrix(array, size, name)
+
+
+def diagonal_gain(value: Gain, size: int, name: str) -> FloatArray:
+    """Positive weights from one value or ``size`` values (a diagonal gain kept as a vector)."""
+    array = np.asarray(value, dtype=float)
+    if array.ndim > 1:
+        raise ControllerError(f"{name} must be one value or {size} values (a diagonal), got shape {array.shape}")
+    return np.diag(gain_matrix(array, size, name)).copy()
+
+
+def _positive(value: float, name: str, unit: str) -> None:
+    if not (np.isfinite(value) and value > 0):
+        raise ControllerError(f"{name} must be > 0 {unit}, got {value}")
+
+
+@dataclass(frozen=True)
+class PPCParams:
+    """Gains and funnel of :class:`PPCController`. Defaults work on the planar arm and the Panda.
+
+    Gains that multiply an inertia are given as rates or natural frequencies and turned into matrices from the
+    robot's inertias at run time, so one default serves arms whose inertias differ by orders of magnitude.
+
+    Attributes:
+        funnel: The task funnel. Its ``rho_inf`` and ``rho0`` apply to position rows [m]; for the pose task give
+            6 entries, or one entry for the position rows and :attr:`orientation_rho_inf` for the rotation rows.
+        orientation_rho_inf: ρ∞ of the orientation rows of the pose task when ``funnel.rho_inf`` is one value
+            [rad].
+        k1: Convergence rate of the transformed error (eq. 28) [1/s].
+        barrier_weight: Weights ``P`` (one per task row, or one value) of ``V1 = ½ ξᵀ P ξ`` (eq. 34 has ``P = I``),
+            which scale the funnel's barrier force ``L̇ P ξ / ρ`` [N m or N m rad]; ``None`` chooses
+            ``P_i = (barrier_frequency · ρ∞_i / L̇(0))² / (J M⁻¹ Jᵀ)_ii`` at ``q0``, so that the barrier's stiffness
+            near zero error at ``ρ = ρ∞`` is ``barrier_frequency²`` times the task inertia on every arm.
+        barrier_frequency: Natural frequency of the inertia-scaled barrier [rad/s].
+        kp: Task damping ``Kp`` (eq. 26) as a scalar, diagonal or matrix [N s/m]; ``None`` uses
+            ``Kp = kp_rate · Mx(q)`` at each step.
+        kp_rate: Rate of the inertia-scaled ``Kp`` [1/s].
+        observer: ``"adaptive"`` (eq. 31), ``"momentum"`` (generalized momentum) or ``"none"``.
+        gamma: The adaptive observer's ``Γ`` (eq. 31) as scalar, diagonal or matrix; ``None`` uses
+            ``Γ⁻¹ = observer_rate · M(q0)`` at reset.
+        observer_rate: Rate of the inertia-scaled adaptive observer [1/s].
+        momentum_gain: Rate ``K_O`` of the momentum observer [1/s].
+        null_frequency: Natural frequency of the null-space posture spring [rad/s]: ``Kv = ω² M(q_d)``.
+        null_damping: Damping ratio of the null space: ``Kλ = 2 ζ ω Mλ(q)``.
+        kv: Joint stiffness ``Kv`` (eq. 32) [N m/rad] overriding :attr:`null_frequency`.
+        klam: Null-space damping ``Kλ`` (eq. 32) overriding :attr:`null_damping` (r×r).
+        posture: Desired posture ``q_d`` of the null-space spring; ``None`` uses the configuration at reset.
+        singularity: Damping of the inverses near singular configurations.
+        control_period: The control period the controller will run at [s], if known in advance. It caps the
+            inertia-scaled barrier at ``max_barrier_step / control_period`` and runs the sample-time check at
+            reset; otherwise the check runs on the first measured period.
+        max_barrier_step: Largest ``barrier_frequency · control_period`` the inertia-scaled barrier is allowed
+            [-]; the Panda's pose task diverged at 0.2 and held at 0.1 (1 ms, measured).
+        funnel_recovery: What happens when the error reaches a funnel bound (the sampled loop can overshoot a
+            barrier that is too stiff for its period): ``"widen"`` restarts the funnel around the current error
+            (ρ0 = ρ∞ + rho0_margin·|e|) with ρ∞ multiplied by ``widen_factor`` for the rest of the run, counted
+            in the ``widenings`` diagnostic; ``"clamp"`` keeps the funnel
+            and clamps the transformed error just inside the bound (flagged by ``inside`` = 0).
+        widen_factor: Factor (>= 1) on ρ∞ at each widening [-].
+        torque_limits: Actuator limits per joint [N m]; the torque is clipped to them and, while a joint is
+            clipped, the adaptive observer stops integrating (conditional-integration anti-windup). ``None``:
+            no limits.
+    """
+
+    funnel: FunnelSpec = field(default_factory=FunnelSpec)
+    orientation_rho_inf: float = 0.05
+    k1: float = 10.0
+    barrier_weight: Gain | None = None
+    barrier_frequency: float = 100.0
+    kp: Gain | None = None
+    kp_rate: float = 20.0
+    observer: str = "adaptive"
+    gamma: Gain | None = None
+    observer_rate: float = 1000.0
+    momentum_gain: float = 50.0
+    null_frequency: float = 8.0
+    null_damping: float = 1.0
+    kv: Gain | None = None
+    klam: Gain | None = None
+    posture: tuple[float, ...] | None = None
+    singularity: SingularityDamping = field(default_factory=SingularityDamping)
+    control_period: float | None = None
+    max_barrier_step: float = 0.1
+    funnel_recovery: str = "widen"
+    widen_factor: float = 2.0
+    torque_limits: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        _positive(self.k1, "k1", "[1/s]")
+        _positive(self.max_barrier_step, "max_barrier_step", "[-]")
+        if not (np.isfinite(self.widen_factor) and self.widen_factor >= 1.0):
+            raise ControllerError(f"widen_factor must be >= 1, got {self.widen_factor}")
+        if self.control_period is not None:
+            _positive(self.control_period, "control_period", "[s]")
+        if self.funnel_recovery not in FUNNEL_RECOVERIES:
+            raise ControllerError(
+                f"unknown funnel_recovery {self.funnel_recovery!r}; choose one of {list_choices(FUNNEL_RECOVERIES)}"
+            )
+        if self.torque_limits is not None:
+            for i, limit in enumerate(self.torque_limits):
+                _positive(limit, f"torque_limits[{i}]", "[N m]")
+        _positive(self.kp_rate, "kp_rate", "[1/s]")
+        _positive(self.barrier_frequency, "barrier_frequency", "[rad/s]")
+        _positive(self.observer_rate, "observer_rate", "[1/s]")
+        _positive(self.momentum_gain, "momentum_gain", "[1/s]")
+        _positive(self.null_frequency, "null_frequency", "[rad/s]")
+        _positive(self.null_damping, "null_damping", "[-]")
+        _positive(self.orientation_rho_inf, "orientation_rho_inf", "[rad]")
+        for name in ("kp", "gamma", "kv", "klam", "barrier_weight"):
+            check_gain(getattr(self, name), name)
+        if self.barrier_weight is not None and np.ndim(self.barrier_weight) > 1:
+            raise ControllerError("barrier_weight must be one value or one per task row (a diagonal)")
+        if self.observer not in OBSERVERS:
+            raise ControllerError(f"unknown observer {self.observer!r}; choose one of {list_choices(OBSERVERS)}")
