@@ -12,7 +12,7 @@ def test_the_cache_is_emptied_when_a_kernel_source_changes_and_kept_otherwise(tm
     (package / "sub").mkdir(parents=True)
     folder.mkdir()
     (package / "a.py").write_text("@kernel\ndef f(): return 1\n")
-    (package / "sub" / "b.py").write_text("@inline_kernel\ndef g(): return 2\n")
+    (package / "sub" / "b.py").write_text("@kernel\ndef g(): return 2\n")
     (package / "cli.py").write_text("x = 1  # no compiled code\n")
     cached = [folder / "a.f-10.py311.nbi", folder / "a.f-10.py311.1.nbc"]
     for path in cached:
@@ -25,7 +25,7 @@ def test_the_cache_is_emptied_when_a_kernel_source_changes_and_kept_otherwise(tm
     (package / "cli.py").write_text("x = 1  # an edited comment, still no compiled code\n")
     assert not kernel_cache.refresh(folder, package)  # a file without kernels: kept
     assert all(path.exists() for path in cached)
-    (package / "sub" / "b.py").write_text("@inline_kernel\ndef g(): return 3\n")  # another file's kernel
+    (package / "sub" / "b.py").write_text("@kernel\ndef g(): return 3\n")  # another file's kernel
     assert kernel_cache.refresh(folder, package)
     assert not any(path.exists() for path in cached)
     assert (folder / kernel_cache.STAMP_NAME).read_text() == kernel_cache.sources_hash(package)
@@ -41,3 +41,34 @@ def test_only_files_with_compiled_code_key_the_cache() -> None:
     names = {path.relative_to(kernel_cache.PACKAGE).as_posix() for path in kernel_cache.kernel_sources()}
     assert "control/linalg.py" in names
     assert not {"cli.py", "viz/plots.py", "config.py"} & names
+
+
+def test_a_kernel_is_cached_when_its_index_is_in_the_folder(tmp_path: Path) -> None:
+    assert not kernel_cache.is_cached("law.control_step", tmp_path)
+    (tmp_path / "law.control_step-321.py311.nbi").write_bytes(b"index")
+    assert kernel_cache.is_cached("law.control_step", tmp_path)
+    assert not kernel_cache.is_cached("law.task_error", tmp_path)
+
+
+def test_the_notice_is_given_until_the_control_step_is_cached(tmp_path: Path) -> None:
+    import json
+    import os
+    import subprocess
+    import sys
+
+    environment = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    script = (
+        "import json; from nsppc.control import kernel_cache as k; "
+        "print(json.dumps([str(k.cache_folder()), k.compile_notice()]))"
+    )
+
+    def ask() -> tuple[str, str | None]:
+        out = subprocess.run([sys.executable, "-c", script], env=environment, capture_output=True, text=True, check=True)
+        folder, notice = json.loads(out.stdout.strip().splitlines()[-1])
+        return folder, notice
+
+    folder, notice = ask()
+    assert folder.startswith(str(tmp_path / "cache"))
+    assert notice is not None and "compiling the control step, once" in notice and folder in notice
+    (Path(folder) / "law.control_step-1.py311.nbi").write_bytes(b"index")  # as Numba leaves it after compiling
+    assert ask() == (folder, None)

@@ -17,10 +17,6 @@ MAX_LINES = 400
 #: Modules still over MAX_LINES: being split in issue 14 (by their owners). Nothing else may grow past it.
 TOO_LONG_FOR_NOW: frozenset[str] = frozenset(
     {
-        "nsppc/control/law.py",
-        "nsppc/control/ppc.py",
-        "nsppc/sim/simulator.py",
-        "nsppc/sim/disturbances.py",
         "nsppc/viz/replay.py",
         "nsppc/metrics.py",
     }

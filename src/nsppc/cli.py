@@ -40,11 +40,21 @@ class ProgressBar:
         sys.stderr.flush()
 
 
+def _compile_notice() -> None:
+    """Say on the terminal that the kernels compile (once, on an empty cache) before a long silence."""
+    from nsppc.control.kernel_cache import compile_notice
+
+    notice = compile_notice()
+    if notice is not None:
+        print(notice, file=sys.stderr, flush=True)
+
+
 def _run(args: argparse.Namespace) -> int:
     from nsppc.config import load_config
     from nsppc.experiment import run_experiment
 
     config = load_config(args.config)
+    _compile_notice()
     out = Path(args.out) if args.out else Path("out") / config.name
     html = True if args.html else (False if args.no_html else None)
     plots = False if args.no_plots else None
@@ -71,9 +81,10 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    if args.speed and (args.robustness or args.step or args.jobs != 1 or args.quick or args.resume):
+        raise NsppcError("--speed takes only --out")
+    _compile_notice()
     if args.speed:
-        if args.robustness or args.step or args.jobs != 1 or args.quick or args.resume:
-            raise NsppcError("--speed takes only --out")
         from nsppc.bench.speed import run_speed_benchmark
 
         return run_speed_benchmark(Path(args.out) if args.out else Path("out/speed"))

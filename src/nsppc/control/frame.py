@@ -14,7 +14,7 @@ support; the other columns are zero):
 These are Pinocchio's ``LOCAL_WORLD_ALIGNED`` frame Jacobian and Jacobian time variation and the frame's world
 placement; ``tests/test_frame.py`` checks them against ``getFrameJacobian``, ``getFrameJacobianTimeVariation``
 and ``updateFramePlacement`` on serial, branched and continuous-joint arms. The control step computes them in
-its own kernel instead of calling those three getters from Python (about 1.1 µs on the planar arm).
+its own kernel instead of calling those three getters from Python (the README's speed section has the saving).
 """
 
 from __future__ import annotations

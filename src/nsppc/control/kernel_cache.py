@@ -23,7 +23,7 @@ STAMP_NAME = "nsppc-sources.sha256"
 #: The package's root folder (``nsppc/``).
 PACKAGE = Path(__file__).resolve().parents[1]
 #: Text that marks a source file as holding compiled code.
-KERNEL_MARKERS: tuple[str, ...] = ("@kernel", "@inline_kernel", "numba.njit", "structref")
+KERNEL_MARKERS: tuple[str, ...] = ("@kernel", "numba.njit", "structref")
 
 
 @numba.njit(cache=True)
@@ -103,3 +103,22 @@ def refresh(folder: Path | None = None, package: Path = PACKAGE) -> bool:
     except OSError:
         return False
     return True
+
+
+def is_cached(kernel: str, folder: Path | None = None) -> bool:
+    """Whether the kernel ``kernel`` (``"module.function"``, e.g. ``"law.control_step"``) is in the disk cache.
+
+    Numba names a cached function's index ``<module>.<function>-<line>.<python>.nbi`` in its cache folder.
+    """
+    folder = cache_folder() if folder is None else folder
+    return folder is not None and any(folder.glob(f"{kernel}-*.nbi"))
+
+
+def compile_notice() -> str | None:
+    """A line for the terminal when the control step will compile in this process (``None`` when it is cached)."""
+    folder = cache_folder()
+    if folder is not None and is_cached("law.control_step", folder):
+        return None
+    where = f"later runs load it from {folder}" if folder is not None else "no writable cache: set NUMBA_CACHE_DIR"
+    return f"nsppc: compiling the control step, once (about 20 s); {where}"
+
