@@ -63,7 +63,8 @@ def test_the_notice_is_given_until_the_control_step_is_cached(tmp_path: Path) ->
     )
 
     def ask() -> tuple[str, str | None]:
-        out = subprocess.run([sys.executable, "-c", script], env=environment, capture_output=True, text=True, check=True)
+        command = [sys.executable, "-c", script]
+        out = subprocess.run(command, env=environment, capture_output=True, text=True, check=True)
         folder, notice = json.loads(out.stdout.strip().splitlines()[-1])
         return folder, notice
 
