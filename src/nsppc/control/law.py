@@ -84,8 +84,9 @@ def task_error_into(law: Any, reference: Any, v: FloatArray, q_or_error: FloatAr
     """Step 1 alone: the task error ``e`` of the measured state (where a funnel starts)."""
     w = law.work
     task_error(law.model, reference, v, q_or_error, w)
+    e_step = w.e
     for i in range(e.shape[0]):
-        e[i] = w.e[i]
+        e[i] = e_step[i]
 
 
 @kernel
@@ -134,9 +135,10 @@ def decomposition(gains: Any, model: Any, state: Any, v: FloatArray, w: Any) -> 
     state.follow = True
     sigma_min = warm_smallest_singular_value(R, w.sigma_work, state.V_sigma)
     mu2 = damping_kernel(sigma_min, gains.threshold, gains.max_damping)
-    cholesky(M, w.L)
+    L = w.L
+    cholesky(M, L)
     for a in range(m):
-        cholesky_solve(w.L, Q1t[a], Y1t[a])  # Y₁ = M⁻¹ Q₁
+        cholesky_solve(L, Q1t[a], Y1t[a])  # Y₁ = M⁻¹ Q₁
     for a in range(m):
         for i in range(n):
             Yt[a, i] = 0.0
@@ -161,9 +163,11 @@ def decomposition(gains: Any, model: Any, state: Any, v: FloatArray, w: Any) -> 
                     sa += R[c, a] * S[c, d] * R[d, b]
             A[a, b], A[b, a], G[a, b], G[b, a] = sa, sa, sg, sg
     if mu2 > 0.0:
-        symmetric_eig(M, w.eig_values, w.eig_vectors, w.eig_work)  # ‖M⁻¹‖₂ = 1/λ_min(M): μ in Jacobian units
+        eig_values = w.eig_values
+        symmetric_eig(M, eig_values, w.eig_vectors, w.eig_work)  # ‖M⁻¹‖₂ = 1/λ_min(M): μ in Jacobian units
+        smallest = np.min(eig_values)
         for a in range(m):
-            A[a, a] += mu2 / np.min(w.eig_values)
+            A[a, a] += mu2 / smallest
             G[a, a] += mu2
     cholesky(A, w.L_A)
     cholesky(S, w.L_S)
@@ -195,10 +199,10 @@ def observe(gains: Any, state: Any, v: FloatArray, dt: float, w: Any) -> None:
     The adaptive law is eq. (31), ``τ̂̇ = −Γ⁻¹ J# z``; the momentum observer needs ``M q̇`` and
     ``Cᵀq̇ − g = Ṁq̇ − (C q̇ + g)``.
     """
-    drift = w.drift
-    sym_vec(w.Mdot, v, w.Mdot_v)
+    drift, Mdot_v, nle = w.drift, w.Mdot_v, w.nle
+    sym_vec(w.Mdot, v, Mdot_v)
     for i in range(drift.shape[0]):
-        drift[i] = w.Mdot_v[i] - w.nle[i]
+        drift[i] = Mdot_v[i] - nle[i]
     update_kernel(
         gains.observer, state.observer, gains.Gamma_inv, gains.observer_rate, dt, w.J_sharp_t.T, w.z, w.M_v, drift,
         state.tau_previous,
@@ -213,29 +217,32 @@ def task_force(gains: Any, w: Any) -> None:
 
     ``−Ṁx z = Mx Ȧ Mx z`` with ``Ȧ u = J̇(Yu) + Yᵀ(J̇ᵀu − ṀYu)``, ``Ȧ = d/dt(J M⁻¹ Jᵀ)``, ``Y = M⁻¹J_eᵀ`` (§12).
     """
-    Mx, z, Mx_z, Y_Mx_z, inner, A_dot_Mx_z = w.Mx, w.z, w.Mx_z, w.Y_Mx_z, w.inner, w.A_dot_Mx_z
+    Mx, Yt, Jdot_e, z, Mx_z, Y_Mx_z = w.Mx, w.Yt, w.Jdot_e, w.z, w.Mx_z, w.Y_Mx_z
+    inner, A_dot_Mx_z, Mdot_Y_Mx_z, Y_inner = w.inner, w.A_dot_Mx_z, w.Mdot_Y_Mx_z, w.Y_inner
+    minus_Mx_dot_z, Kp_z, Mx_target = w.minus_Mx_dot_z, w.Kp_z, w.Mx_target
+    P, xi, L_dot, rho, task_force_hat, f = gains.P, w.xi, w.L_dot, w.rho[0], w.task_force_hat, w.f
+    m = z.shape[0]
     mat_vec(Mx, z, Mx_z)
-    mat_t_vec(w.Yt, Mx_z, Y_Mx_z)  # Y Mx z
-    mat_t_vec(w.Jdot_e, Mx_z, inner)
-    sym_vec(w.Mdot, Y_Mx_z, w.Mdot_Y_Mx_z)
+    mat_t_vec(Yt, Mx_z, Y_Mx_z)  # Y Mx z
+    mat_t_vec(Jdot_e, Mx_z, inner)
+    sym_vec(w.Mdot, Y_Mx_z, Mdot_Y_Mx_z)
     for i in range(inner.shape[0]):
-        inner[i] -= w.Mdot_Y_Mx_z[i]  # J̇ᵀ Mx z − Ṁ Y Mx z
-    mat_vec(w.Jdot_e, Y_Mx_z, A_dot_Mx_z)
-    mat_vec(w.Yt, inner, w.Y_inner)
-    for a in range(z.shape[0]):
-        A_dot_Mx_z[a] += w.Y_inner[a]  # Ȧ Mx z
-    mat_vec(Mx, A_dot_Mx_z, w.minus_Mx_dot_z)  # −Ṁx z
-    Kp_z = w.Kp_z
+        inner[i] -= Mdot_Y_Mx_z[i]  # J̇ᵀ Mx z − Ṁ Y Mx z
+    mat_vec(Jdot_e, Y_Mx_z, A_dot_Mx_z)
+    mat_vec(Yt, inner, Y_inner)
+    for a in range(m):
+        A_dot_Mx_z[a] += Y_inner[a]  # Ȧ Mx z
+    mat_vec(Mx, A_dot_Mx_z, minus_Mx_dot_z)  # −Ṁx z
     if gains.fixed_kp:
         mat_vec(gains.Kp, z, Kp_z)
     else:
-        for a in range(z.shape[0]):
-            Kp_z[a] = gains.kp_rate * Mx_z[a]  # Kp = kp_rate · Mx
-    mat_vec(Mx, w.target, w.Mx_target)
-    P, xi, L_dot, rho, f = gains.P, w.xi, w.L_dot, w.rho[0], w.f
-    for a in range(z.shape[0]):
+        kp_rate = gains.kp_rate
+        for a in range(m):
+            Kp_z[a] = kp_rate * Mx_z[a]  # Kp = kp_rate · Mx
+    mat_vec(Mx, w.target, Mx_target)
+    for a in range(m):
         barrier = L_dot[a] * P[a] * xi[a] / rho[a]  # L̇ P ξ / ρ
-        f[a] = w.Mx_target[a] + 0.5 * w.minus_Mx_dot_z[a] - Kp_z[a] - barrier + w.task_force_hat[a]  # eq. (26)
+        f[a] = Mx_target[a] + 0.5 * minus_Mx_dot_z[a] - Kp_z[a] - barrier + task_force_hat[a]  # eq. (26)
 
 
 @kernel
@@ -250,44 +257,47 @@ def null_space_torque(gains: Any, model: Any, state: Any, v: FloatArray, w: Any,
     n, m = v.shape[0], w.e.shape[0]
     M, Mdot, J_e, Jdot_e, Q1t, Y1t, Zt = model.M, w.Mdot, w.J_e, w.Jdot_e, w.Q1t, w.Y1t, state.Zt
     c_v, Z_lam, M_Z_lam, lam, g_m, Zdot_lam = w.c_v, w.Z_lam, w.M_Z_lam, w.lam, w.g_m, w.Zdot_lam
-    JM_Z_lam, JM_v, w_vec, y, c_y = w.JM_Z_lam, w.JM_v, w.w, w.y, w.c_y
+    JM_Z_lam, JM_v, w_vec, y, c_y, M_v, Kv_q = w.JM_Z_lam, w.JM_v, w.w, w.y, w.c_y, w.M_v, w.Kv_q
+    Mdot_Z_lam, Jdot_JM_Z_lam, Jdot_JM_v, Mdot_v = w.Mdot_Z_lam, w.Jdot_JM_Z_lam, w.Jdot_JM_v, w.Mdot_v
+    L_S, L_G = w.L_S, w.L_G
     mat_vec(Q1t, v, c_v)
-    cholesky_solve(w.L_S, c_v, c_v)  # S⁻¹ Q₁ᵀ q̇
+    cholesky_solve(L_S, c_v, c_v)  # S⁻¹ Q₁ᵀ q̇
     for i in range(n):
         Z_lam[i] = v[i]
-        M_Z_lam[i] = w.M_v[i]
+        M_Z_lam[i] = M_v[i]
     for a in range(m):  # Zλ = N M q̇ = q̇ − Y₁ S⁻¹ Q₁ᵀ q̇ (eq. 10: q̇ = J# ė + Zλ) and M Zλ
         for i in range(n):
             Z_lam[i] -= Y1t[a, i] * c_v[a]
             M_Z_lam[i] -= Q1t[a, i] * c_v[a]
     mat_vec(Zt, Z_lam, lam)  # λ = Z# q̇ = Zᵀ Zλ (eq. 7)
     mat_vec(Jdot_e, Z_lam, g_m)
-    cholesky_solve(w.L_G, g_m, g_m)
+    cholesky_solve(L_G, g_m, g_m)
     mat_t_vec(J_e, g_m, Zdot_lam)
     for i in range(n):
         Zdot_lam[i] = -Zdot_lam[i]  # Żλ = −J⁺ J̇ Zλ
     mat_vec(J_e, M_Z_lam, JM_Z_lam)
-    cholesky_solve(w.L_G, JM_Z_lam, JM_Z_lam)  # J⁺ᵀ M Zλ
-    mat_vec(J_e, w.M_v, JM_v)
-    cholesky_solve(w.L_G, JM_v, JM_v)  # J⁺ᵀ M q̇
+    cholesky_solve(L_G, JM_Z_lam, JM_Z_lam)  # J⁺ᵀ M Zλ
+    mat_vec(J_e, M_v, JM_v)
+    cholesky_solve(L_G, JM_v, JM_v)  # J⁺ᵀ M q̇
     sym_vec(M, Zdot_lam, w_vec)
-    sym_vec(Mdot, Z_lam, w.Mdot_Z_lam)
-    mat_t_vec(Jdot_e, JM_Z_lam, w.Jdot_JM_Z_lam)
+    sym_vec(Mdot, Z_lam, Mdot_Z_lam)
+    mat_t_vec(Jdot_e, JM_Z_lam, Jdot_JM_Z_lam)
     for i in range(n):
-        w_vec[i] += w.Mdot_Z_lam[i] - w.Jdot_JM_Z_lam[i]  # w, with Ṁλ λ = Zᵀ w
-    mat_vec(gains.Kv, w.q_tilde, w.Kv_q)
-    mat_t_vec(Jdot_e, JM_v, w.Jdot_JM_v)
+        w_vec[i] += Mdot_Z_lam[i] - Jdot_JM_Z_lam[i]  # w, with Ṁλ λ = Zᵀ w
+    mat_vec(gains.Kv, w.q_tilde, Kv_q)
+    mat_t_vec(Jdot_e, JM_v, Jdot_JM_v)
     for i in range(n):
-        y[i] = w.Kv_q[i] - 0.5 * w_vec[i] - w.Jdot_JM_v[i] + w.Mdot_v[i]
+        y[i] = Kv_q[i] - 0.5 * w_vec[i] - Jdot_JM_v[i] + Mdot_v[i]
     null_rate = gains.null_rate  # Kλ = 2ζω Mλ: Z Mλ⁻¹ Kλ λ = 2ζω Zλ
     if gains.fixed_klam:
-        mat_vec(gains.Klam, lam, w.Klam_lam)
+        Klam_lam = w.Klam_lam
+        mat_vec(gains.Klam, lam, Klam_lam)
         for c in range(lam.shape[0]):
             for i in range(n):
-                y[i] += Zt[c, i] * w.Klam_lam[c]  # Z Kλ λ
+                y[i] += Zt[c, i] * Klam_lam[c]  # Z Kλ λ
         null_rate = 0.0
     mat_vec(Y1t, y, c_y)
-    cholesky_solve(w.L_S, c_y, c_y)
+    cholesky_solve(L_S, c_y, c_y)
     for i in range(n):
         tau_null[i] = -y[i] - null_rate * M_Z_lam[i]
     for a in range(m):
@@ -306,25 +316,25 @@ def torque(gains: Any, state: Any, w: Any, tau_null: FloatArray, tau: FloatArray
         Whether the torque was clipped to the limits.
     """
     n = tau.shape[0]
-    limits, J_e = gains.limits, w.J_e
+    limits, J_e, nle, tau_previous = gains.limits, w.J_e, w.nle, state.tau_previous
     mat_t_vec(J_e, w.f, tau)
     saturated = False
     for i in range(n):
-        tau[i] += tau_null[i] + w.nle[i]
+        tau[i] += tau_null[i] + nle[i]
         if tau[i] > limits[i] or tau[i] < -limits[i]:
             saturated = True
     if saturated:
+        tau_hat, task_force_hat, change, Jt_change = w.tau_hat, w.task_force_hat, w.force_hat_change, w.Jt_change
         undo_kernel(gains.observer, state.observer)
-        estimate_kernel(gains.observer, state.observer, w.tau_hat)
-        change = w.force_hat_change
-        mat_vec(w.J_sharp_t, w.tau_hat, change)
+        estimate_kernel(gains.observer, state.observer, tau_hat)
+        mat_vec(w.J_sharp_t, tau_hat, change)
         for a in range(change.shape[0]):
-            change[a], w.task_force_hat[a] = change[a] - w.task_force_hat[a], change[a]
-        mat_t_vec(J_e, change, w.Jt_change)
+            change[a], task_force_hat[a] = change[a] - task_force_hat[a], change[a]
+        mat_t_vec(J_e, change, Jt_change)
         for i in range(n):
-            tau[i] = min(max(tau[i] + w.Jt_change[i], -limits[i]), limits[i])
+            tau[i] = min(max(tau[i] + Jt_change[i], -limits[i]), limits[i])
     for i in range(n):
-        state.tau_previous[i] = tau[i]
+        tau_previous[i] = tau[i]
     return saturated
 
 
@@ -336,21 +346,24 @@ def diagnose(
 
     ``V_null = ½λᵀMλλ + ½q̃ᵀKv q̃`` with ``λᵀMλλ = (Zλ)ᵀ M Zλ`` (§12).
     """
-    m = w.e.shape[0]
+    P, e, rho, xi, z, Mx_z, lower, upper = gains.P, w.e, w.rho, w.xi, w.z, w.Mx_z, w.lower, w.upper
+    Z_lam, M_Z_lam, q_tilde, Kv_q, lam, tau_hat = w.Z_lam, w.M_Z_lam, w.q_tilde, w.Kv_q, w.lam, w.tau_hat
     V = 0.0
-    for a in range(m):
-        V += 0.5 * gains.P[a] * w.xi[a] * w.xi[a] + 0.5 * w.z[a] * w.Mx_z[a]
+    for a in range(e.shape[0]):
+        V += 0.5 * P[a] * xi[a] * xi[a] + 0.5 * z[a] * Mx_z[a]
     V_null = 0.0
-    for i in range(w.q_tilde.shape[0]):
-        V_null += 0.5 * w.Z_lam[i] * w.M_Z_lam[i] + 0.5 * w.q_tilde[i] * w.Kv_q[i]
-    bounds_kernel(state.sign, gains.delta, w.rho, w.lower, w.upper)
-    for a in range(m):
-        out.e[a], out.rho[a], out.lower[a], out.upper[a] = w.e[a], w.rho[0, a], w.lower[0, a], w.upper[0, a]
-        out.xi[a], out.z[a], out.task_force_hat[a] = w.xi[a], w.z[a], w.task_force_hat[a]
-    for c in range(w.lam.shape[0]):
-        out.lam[c] = w.lam[c]
-    for i in range(w.tau_hat.shape[0]):
-        out.tau_hat[i] = w.tau_hat[i]
+    for i in range(q_tilde.shape[0]):
+        V_null += 0.5 * Z_lam[i] * M_Z_lam[i] + 0.5 * q_tilde[i] * Kv_q[i]
+    bounds_kernel(state.sign, gains.delta, rho, lower, upper)
+    copy_into(e, out.e)
+    copy_into(rho[0], out.rho)
+    copy_into(lower[0], out.lower)
+    copy_into(upper[0], out.upper)
+    copy_into(xi, out.xi)
+    copy_into(z, out.z)
+    copy_into(w.task_force_hat, out.task_force_hat)
+    copy_into(lam, out.lam)
+    copy_into(tau_hat, out.tau_hat)
     out.margin[0] = np.min(w.margin)
     out.inside[0] = 1.0 if inside else 0.0
     out.V[0], out.V_null[0], out.sigma_min[0] = V, V_null, sigma_min
@@ -358,6 +371,13 @@ def diagnose(
     out.segment[0], out.widenings[0] = state.segment, state.widenings
     out.saturated[0] = 1.0 if saturated else 0.0
     return V
+
+
+@kernel
+def copy_into(source: FloatArray, target: FloatArray) -> None:
+    """``target[:] = source`` (one vector into another of the same length)."""
+    for i in range(source.shape[0]):
+        target[i] = source[i]
 
 
 @kernel
