@@ -241,6 +241,7 @@ def build_scenario(config: ExperimentConfig) -> Scenario:
             measurement_noise=sc.measurement_noise,
             measurement_delay=sc.measurement_delay,
             seed=sc.seed,
+            engine=sc.engine,  # type: ignore[arg-type]
         )
     except NsppcError as error:
         raise ConfigError(f"simulation/disturbances: {error}") from None

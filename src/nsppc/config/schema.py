@@ -115,6 +115,7 @@ class SimulationConfig:
         dt: Control period [s].
         physics_dt: Physics step [s]; ``None`` uses ``dt``.
         integrator: ``"rk4"`` or ``"euler"``.
+        engine: ``"pinocchio"`` (ABA) or ``"mujoco"``: the physics engine of the plant.
         duration: Simulated time [s]; ``None`` ("auto") runs until the last hold ends.
         torque_limits: ``None``, ``"urdf"`` or one limit per joint [N m].
         plant_mass_scale: Factor on the plant's link masses and inertias (the controller keeps the nominal model).
@@ -130,6 +131,7 @@ class SimulationConfig:
     dt: float = 1e-3
     physics_dt: float | None = None
     integrator: str = "rk4"
+    engine: str = "pinocchio"
     duration: float | None = None
     torque_limits: str | tuple[float, ...] | None = None
     plant_mass_scale: float = 1.0

@@ -18,6 +18,7 @@ from nsppc.control.protocol import controller_type, controller_types
 from nsppc.control.reference import PROFILES
 from nsppc.errors import ConfigError
 from nsppc.model.robot import TASKS
+from nsppc.sim.engines import ENGINES
 from nsppc.sim.simulator import INTEGRATORS
 
 __all__ = [
@@ -208,7 +209,7 @@ def parse_simulation(data: object) -> SimulationConfig:
     """The ``simulation`` section.
 
     Raises:
-        ConfigError: A step or duration that is not > 0, an unknown integrator, bad torque limits, a mass
+        ConfigError: A step or duration that is not > 0, an unknown integrator or engine, bad torque limits, a mass
             perturbation outside [0, 1), or noise levels that are not two finite numbers >= 0.
     """
     s = Section(data, "simulation")
@@ -244,6 +245,7 @@ def parse_simulation(data: object) -> SimulationConfig:
         dt=dt,
         physics_dt=physics_dt,
         integrator=choice(s, "integrator", INTEGRATORS, "rk4"),
+        engine=choice(s, "engine", ENGINES, "pinocchio"),
         duration=duration,
         torque_limits=limits,
         plant_mass_scale=positive(s, "plant_mass_scale", 1.0, "[-]"),
@@ -261,6 +263,7 @@ _SIMULATION_KEYS = [
     "dt",
     "physics_dt",
     "integrator",
+    "engine",
     "duration",
     "torque_limits",
     "plant_mass_scale",

@@ -169,6 +169,11 @@ class BoundDisturbances:
         """Number of disturbances."""
         return len(self.disturbances)
 
+    @property
+    def forces(self) -> tuple[BoundForce, ...]:
+        """The point forces, bound to the model's joints (for another engine, :mod:`nsppc.sim.mujoco_plant`)."""
+        return self._forces
+
     def joint_torque(self, t: float) -> FloatArray:
         """Sum of the :class:`JointTorque` disturbances at time ``t`` [s], ``(nv,)`` [N m] (do not modify it).
 

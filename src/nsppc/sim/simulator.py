@@ -29,8 +29,10 @@ from nsppc.errors import SimulationDiverged, SimulationError
 from nsppc.model.robot import Robot
 from nsppc.sim.actuators import TorqueLimitsSpec, check_torque_limits, saturate, saturate_kernel
 from nsppc.sim.disturbances import BoundDisturbances, Disturbance, bind_disturbances
-from nsppc.sim.integrators import Physics, check_max_speed, check_steps, divergence
+from nsppc.sim.engines import EngineName, check_engine, make_physics
+from nsppc.sim.integrators import check_max_speed, check_steps, divergence
 from nsppc.sim.measurement import Measurement, check_count, check_noise
+from nsppc.sim.obstacles import Obstacle
 from nsppc.sim.recorder import Recorder
 from nsppc.sim.simlog import MetaValue, SimLog
 
@@ -60,6 +62,8 @@ class Simulator:
         physics_dt: Physics step [s]; divides ``dt``.
         substeps: ``dt / physics_dt``.
         integrator: ``"rk4"`` or ``"euler"`` (semi-implicit).
+        engine: ``"pinocchio"`` (ABA) or ``"mujoco"`` (:mod:`~nsppc.sim.mujoco_plant`), the plant's dynamics.
+        obstacles: The obstacles (:mod:`~nsppc.sim.obstacles`; mujoco engine only).
         disturbances: The disturbances, checked against the plant.
         torque_limits: Per-joint torque limits ``(nv,)`` [N m] (``inf``: none), or ``None`` for no limits.
         max_speed: A run stops with :class:`SimulationDiverged` when any ``|v_i|`` exceeds this
@@ -82,6 +86,8 @@ class Simulator:
         measurement_noise: tuple[float, float] | Sequence[float] = (0.0, 0.0),
         measurement_delay: int = 0,
         seed: int = 0,
+        engine: EngineName = "pinocchio",
+        obstacles: Sequence[Obstacle] = (),
     ) -> None:
         """Set up a simulation.
 
@@ -103,12 +109,14 @@ class Simulator:
                 first ``delay`` steps get the initial state) [control steps, >= 0].
             seed: Seed of the measurement noise (>= 0); a run draws from ``numpy.random.default_rng(seed)``,
                 so two runs with the same seed see the same noise.
+            engine: ``"pinocchio"`` or ``"mujoco"``: who computes the accelerations (the same integrator either way).
+            obstacles: Fixed obstacles the arm's body collides with (the mujoco engine only).
 
         Raises:
             SimulationError: A step size is not positive and finite, ``physics_dt`` does not divide ``dt``,
-                the integrator is unknown, a torque limit is not positive (or has the wrong length), a
-                disturbance does not fit the plant, a noise level is negative or not finite, or the delay or
-                the seed is not an integer >= 0.
+                the integrator or engine is unknown, obstacles are malformed or given to the pinocchio engine, a
+                torque limit is not positive (or has the wrong length), a disturbance does not fit the plant, a
+                noise level is negative or not finite, or the delay or the seed is not an integer >= 0.
         """
         self.plant = plant.copy()
         self.model = self.plant.model
@@ -119,6 +127,7 @@ class Simulator:
         if integrator not in INTEGRATORS:
             raise SimulationError(f"unknown integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}")
         self.integrator: IntegratorName = integrator
+        self.engine, self.obstacles = check_engine(engine, obstacles)
         self.disturbances: BoundDisturbances = bind_disturbances(disturbances, self.plant)
         self.torque_limits, self._limits_name = check_torque_limits(self.plant, torque_limits)
         self._vector_space = self.plant.is_vector_space
@@ -132,8 +141,8 @@ class Simulator:
 
     #: The settings, fixed at construction: the physics is bound to them (:meth:`_bind`).
     _SETTINGS = frozenset(
-        ("plant", "model", "data", "dt", "physics_dt", "substeps", "integrator", "disturbances", "torque_limits",
-         "max_speed", "measurement_noise", "measurement_delay", "seed")
+        ("plant", "model", "data", "dt", "physics_dt", "substeps", "integrator", "engine", "obstacles",
+         "disturbances", "torque_limits", "max_speed", "measurement_noise", "measurement_delay", "seed")
     )  # fmt: skip
     #: What :meth:`_bind` derives from the settings (not copied: remade for a copy).
     _DERIVED = ("_physics", "_frame_point", "_log_forces", "_limits")
@@ -158,10 +167,8 @@ class Simulator:
         physics' start ``Data`` (live views) with the frame's offset in that joint, for the log; the point forces
         on the plant's ``Data``, for the logged disturbance; and the torque limits with ``inf`` for none.
         """
-        self._physics = Physics(
-            self.model, self.data, self.integrator, self._h, self.substeps, self.max_speed, self.disturbances,
-            self._vector_space,
-        )  # fmt: skip
+        self._physics = make_physics(self.engine, self.plant, self.integrator, self._h, self.substeps,
+                                     self.max_speed, self.disturbances, self.obstacles, self._vector_space)  # fmt: skip
         parent = self._physics.start_data.oMi[self.model.frames[self.plant.frame_id].parentJoint]
         self._frame_point = (parent.rotation, parent.translation, self.plant.frame_in_parent[3].copy())
         self._log_forces = self.disturbances.point_force_terms(self.model, self.data)
@@ -369,6 +376,7 @@ class Simulator:
             "physics_dt": self._h,
             "substeps": self.substeps,
             "integrator": self.integrator,
+            "engine": self.engine,
             "t0": t0,
             "duration": steps * self.dt,
             "steps": steps,
@@ -384,7 +392,7 @@ class Simulator:
     def __repr__(self) -> str:
         return (
             f"Simulator({self.plant.name!r}, dt={self.dt}, physics_dt={self._h}, "
-            f"integrator={self.integrator!r}, "
+            f"integrator={self.integrator!r}, engine={self.engine!r}, "
             f"disturbances={len(self.disturbances)}, torque_limits={self._limits_name!r}, "
             f"measurement_noise={self.measurement_noise}, measurement_delay={self.measurement_delay}, "
             f"seed={self.seed})"
