@@ -1,4 +1,4 @@
-"""The ``nsppc`` command line: ``nsppc run CONFIG``, ``nsppc bench`` and ``nsppc bench --robustness``.
+"""The ``nsppc`` command line: ``nsppc run CONFIG``, ``nsppc bench`` (``--robustness``, ``--speed``), ``nsppc sweep``.
 
 Errors of the library (bad config, bad URDF, ...) print one line on stderr and exit with status 1; a run that
 diverges writes its partial log and metrics, says so in one line, and exits with status 3.
@@ -101,6 +101,25 @@ def _bench(args: argparse.Namespace) -> int:
     return run_benchmark(Path(args.out) if args.out else Path("out/bench"), quick=args.quick, resume=args.resume)
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from nsppc.sweep import SweepSpecError, run_sweep
+
+    try:
+        run_sweep(
+            args.spec,
+            Path(args.out),
+            scheduler=args.scheduler,
+            workers=args.workers,
+            resume=args.resume,
+            keep_logs=args.keep_logs,
+        )
+    except SweepSpecError as error:  # one line per problem of the sweep file, before anything runs
+        for line in error.lines:
+            print(f"nsppc: error: {line}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def _jobs(text: str) -> int:
     try:
         value = int(text)
@@ -155,6 +174,19 @@ def build_parser() -> argparse.ArgumentParser:
         "--jobs", type=_jobs, default=1, help="robustness: runs simulated at once, in separate processes (default 1)"
     )
     bench.set_defaults(handler=_bench)
+    sweep = commands.add_parser(
+        "sweep",
+        help="run a study of many experiments on Dask (docs/sweep.md)",
+        description="Expand a sweep file into experiments, run them on a local Dask cluster (or --scheduler), "
+        "write DIR/results.parquet and DIR/report.md.",
+    )
+    sweep.add_argument("spec", help="the sweep file (YAML: base, grid, random, samples, seed, controllers)")
+    sweep.add_argument("--out", required=True, help="output folder")
+    sweep.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a local cluster)")
+    sweep.add_argument("--workers", type=_jobs, help="worker processes of the local cluster (default: one per core)")
+    sweep.add_argument("--resume", action="store_true", help="run only the experiments missing from DIR's table")
+    sweep.add_argument("--keep-logs", action="store_true", help="write each run's log and plots to DIR/runs/<id>/")
+    sweep.set_defaults(handler=_sweep)
     return parser
 
 

@@ -1,0 +1,139 @@
+"""``nsppc sweep``: check everything, run what is missing, keep every row, write the report.
+
+Order of work, so that a mistake costs seconds and not a study: read and check the sweep file, expand and parse
+every experiment (:mod:`nsppc.sweep.expand`), check the output folder (a table already there needs ``--resume``),
+and only then start or join a cluster and run the experiments whose ids are not yet in the table
+(:mod:`nsppc.sweep.engine`). The report (:mod:`nsppc.sweep.report`) is written from the table at the end.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+from nsppc.errors import NsppcError
+from nsppc.sweep.engine import Task, dask_client, execute
+from nsppc.sweep.expand import Experiment, expand
+from nsppc.sweep.progress import SweepProgress
+from nsppc.sweep.spec import SweepSpec, load_spec
+from nsppc.sweep.table import ResultTable, build_schema
+from nsppc.sweep.task import run_task
+
+__all__ = ["SweepResult", "prepare", "run_sweep"]
+
+RESULTS = "results.parquet"
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """What a sweep did.
+
+    Attributes:
+        experiments: Every experiment of the sweep.
+        ran: How many ran in this invocation.
+        skipped: How many were skipped, their rows already in the table (``--resume``).
+        rows: The rows of the sweep's experiments, in sweep order.
+        files: The files written (the table, the report and its figures).
+    """
+
+    experiments: tuple[Experiment, ...]
+    ran: int
+    skipped: int
+    rows: tuple[dict[str, Any], ...]
+    files: tuple[Path, ...]
+
+
+def _swept_values(spec: SweepSpec) -> dict[str, tuple[Any, ...]]:
+    values = dict(spec.grid)
+    for key, draw in spec.random.items():
+        values[key] = draw.values
+    return values
+
+
+def prepare(spec_path: str | Path) -> tuple[SweepSpec, list[Experiment]]:
+    """Read, check and expand a sweep file (nothing runs).
+
+    Raises:
+        SweepSpecError: Every problem of the file or of its experiments, one line each.
+    """
+    spec = load_spec(spec_path)
+    return spec, expand(spec)
+
+
+def _check_out(out: Path, resume: bool) -> Path:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise NsppcError(f"--out {out}: cannot create the folder ({error.strerror})") from None
+    results = out / RESULTS
+    if results.exists() and not resume:
+        raise NsppcError(f"{results} exists: pass --resume to run only its missing rows, or choose another --out")
+    return results
+
+
+def run_sweep(
+    spec_path: str | Path,
+    out: Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    resume: bool = False,
+    keep_logs: bool = False,
+    retries: int = 2,
+    task: Task = run_task,
+    on_row: Any = None,
+    stream: TextIO | None = None,
+) -> SweepResult:
+    """Run a sweep (``nsppc sweep``).
+
+    Args:
+        spec_path: The sweep file (``docs/sweep.md``).
+        out: Output folder: ``results.parquet``, ``report.md``, ``figures/`` and, with ``keep_logs``, ``runs/``.
+        scheduler: Address of an existing Dask scheduler; default a local cluster started and stopped here.
+        workers: Worker processes of the local cluster (default one per core); not with ``scheduler``.
+        resume: Run only the experiments whose ids are not in ``out/results.parquet`` yet.
+        keep_logs: Write each run's ``log.npz``, ``metrics.json`` and plots into ``out/runs/<id>/``.
+        retries: Times Dask runs a task again after it raised.
+        task: The worker function (tests wrap :func:`nsppc.sweep.task.run_task`).
+        on_row: Called with each row as it is stored.
+        stream: Where the progress goes (default stderr).
+
+    Returns:
+        What was run and the rows.
+
+    Raises:
+        SweepSpecError: The sweep file or one of its experiments is invalid (before anything runs).
+        NsppcError: ``--workers`` with ``--scheduler``, an output folder that cannot be used, a table there
+            without ``resume``, or a cluster that cannot be reached.
+    """
+    if workers is not None and scheduler is not None:
+        raise NsppcError("--workers sizes the local cluster; an existing cluster (--scheduler) has its own workers")
+    spec, experiments = prepare(spec_path)
+    table = ResultTable(_check_out(out, resume), build_schema(_swept_values(spec)))
+    done_before = table.load() if resume else set()
+    todo = [e for e in experiments if e.id not in done_before]
+    progress = SweepProgress(len(todo), len(experiments) - len(todo), stream)
+    if todo:
+        with dask_client(scheduler, workers) as client:
+            execute(
+                client,
+                todo,
+                table,
+                progress,
+                task=task,
+                keep_root=(out / "runs").resolve() if keep_logs else None,
+                retries=retries,
+                on_row=on_row,
+            )
+    else:
+        progress.update(0, final=True)
+    table.flush()
+    ids = {e.id for e in experiments}
+    rows = tuple(row for row in table.rows if row["id"] in ids)
+    from nsppc.sweep.report import write_report
+
+    files = [table.path, *write_report(spec, rows, out)]
+    print(f"sweep: {len(rows)} rows in {table.path}; report {out / 'report.md'}", file=stream or sys.stderr)
+    return SweepResult(tuple(experiments), len(todo), len(experiments) - len(todo), rows, tuple(files))
