@@ -35,7 +35,8 @@ def write_sweep(folder: Path, **spec: Any) -> Path:
 
 
 def test_key_paths_are_written_into_a_copy() -> None:
-    data = {"controller": {"type": "ppc"}, "disturbances": [{"type": "joint_torque", "torque": [1, 2, 3]}]}
+    torque = {"type": "joint_torque", "torque": [1, 2, 3]}
+    data: dict[str, Any] = {"controller": {"type": "ppc"}, "disturbances": [torque]}
     assert parse_key_path("disturbances[0].torque") == ("disturbances", 0, "torque")
     new = set_key(data, "simulation.seed", 3)
     new = set_key(new, "disturbances[0].torque", [4, 5, 6])

@@ -1,0 +1,118 @@
+"""nsppc sweep on a real Dask cluster (2 worker processes on loopback, started here and always stopped).
+
+The rows of a grid are those of the same configs run one by one; a sweep interrupted after its first row is
+resumed by running only the missing rows; a task whose worker process dies still gives its row.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import os
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import cloudpickle  # type: ignore[import-untyped]
+import pyarrow.parquet as pq
+import pytest
+import yaml
+
+from nsppc.config import load_config
+from nsppc.experiment import run_experiment
+from nsppc.sweep import run_sweep
+from nsppc.sweep.keypath import set_key
+from nsppc.sweep.task import TASK_COLUMNS, hold_columns, metric_scalars, run_task
+from test_sweep_spec import write_sweep
+
+#: Columns that differ from one execution of the same run to the next (timings and memory).
+VARYING = {"wall_time_s", *TASK_COLUMNS}
+
+
+@pytest.fixture(scope="module")
+def scheduler() -> Iterator[str]:
+    import importlib
+
+    cluster = importlib.import_module("distributed").LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    )
+    try:
+        yield cluster.scheduler_address
+    finally:
+        cluster.close()
+
+
+def test_the_rows_of_a_grid_are_those_of_the_configs_run_one_by_one(tmp_path: Path, scheduler: str) -> None:
+    grid = {"controller.k1": [5.0, 20.0], "simulation.plant_mass_scale": [0.8, 1.2]}
+    file = write_sweep(tmp_path, grid=grid)
+    result = run_sweep(file, tmp_path / "out", scheduler=scheduler)
+    table = pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()
+    assert len(table) == 4 and [row["id"] for row in table] == [row["id"] for row in result.rows]
+    base = yaml.safe_load((tmp_path / "base.yaml").read_text())
+    for row in table:
+        data = set_key(base, "controller.k1", row["controller.k1"])
+        data = set_key(data, "simulation.plant_mass_scale", row["simulation.plant_mass_scale"])
+        config_file = tmp_path / f"{row['id']}.yaml"
+        config_file.write_text(yaml.safe_dump(data))
+        record = run_experiment(load_config(config_file), tmp_path / row["id"], plots=False, html=False)
+        metrics = record.metrics.to_json_dict()
+        expected = {**metric_scalars(metrics), **hold_columns(metrics["holds"])}
+        assert row["status"] == "ok" and row["message"] == ""
+        compared = [k for k in expected if k not in VARYING]
+        assert {k: row[k] for k in compared} == {k: expected[k] for k in compared}
+    assert (tmp_path / "out" / "report.md").is_file() and (tmp_path / "out" / "figures" / "pareto.png").is_file()
+
+
+class Interrupt(KeyboardInterrupt):
+    """The test's Ctrl-C, raised after the first row is stored."""
+
+
+def test_resume_after_an_interrupt_runs_only_the_missing_rows(tmp_path: Path, scheduler: str) -> None:
+    file = write_sweep(tmp_path, grid={"funnel.decay": [1.0, 2.0, 3.0], "controller.k1": [5.0, 10.0]})
+    out = tmp_path / "out"
+    first: list[str] = []
+
+    def interrupt(row: dict[str, Any]) -> None:
+        first.append(row["id"])
+        raise Interrupt
+
+    with pytest.raises(Interrupt):
+        run_sweep(file, out, scheduler=scheduler, on_row=interrupt)
+    kept = pq.read_table(out / "results.parquet").column("id").to_pylist()
+    assert first[0] in kept and 1 <= len(kept) < 6
+    second: list[str] = []
+    result = run_sweep(file, out, scheduler=scheduler, resume=True, on_row=lambda row: second.append(row["id"]))
+    all_ids = {e.id for e in result.experiments}
+    assert sorted(second) == sorted(all_ids - set(kept)) and result.skipped == len(kept)
+    final = pq.read_table(out / "results.parquet").to_pylist()
+    assert sorted(row["id"] for row in final) == sorted(all_ids)
+    assert all(row["status"] == "ok" for row in final)
+
+
+def kill_worker_once(marker: str, experiment_id: str, config: Any, keep_dir: str | None) -> dict[str, Any]:
+    """The sweep's task, except that the first call kills its own worker process (as an OOM kill would)."""
+    try:
+        fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+    except FileExistsError:
+        return run_task(experiment_id, config, keep_dir)
+    os.close(fd)
+    os._exit(1)
+
+
+def test_a_task_whose_worker_dies_still_gives_its_row(tmp_path: Path, scheduler: str) -> None:
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the workers cannot import this test module
+    try:
+        file = write_sweep(tmp_path, grid={"controller.k1": [5.0, 10.0]})
+        marker = tmp_path / "killed"
+        task = functools.partial(kill_worker_once, str(marker))
+        result = run_sweep(file, tmp_path / "out", scheduler=scheduler, task=task)
+    finally:
+        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    assert marker.exists()  # a worker died
+    assert [row["status"] for row in result.rows] == ["ok", "ok"]
