@@ -17,7 +17,7 @@ exec "$python" - "$@" <<'PY'
 import re
 import sys
 
-from nsppc.replay import ReplayError, screenshot
+from nsppc.viz.replay import ReplayError, screenshot
 
 out, page = sys.argv[1], sys.argv[2]
 size = sys.argv[3] if len(sys.argv) > 3 else "1200x900"

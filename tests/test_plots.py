@@ -109,3 +109,30 @@ def test_plot_comparison_writes_one_png(planar: Robot, tmp_path: Path) -> None:
     path = plot_comparison(runs, FunnelSpec(), out, title="comparison")
     assert path == out
     check_pngs(out.parent, ["holds.png"], [path])
+
+
+def test_plot_run_draws_the_errors_it_is_given(planar: Robot, tmp_path: Path) -> None:
+    from nsppc.metrics_series import task_errors
+
+    plan = planar_plan(planar)
+    log = make_log(planar, plan, 120, tau_hat=False)
+    errors = task_errors(planar, plan, log)
+    plot_run(planar, plan, log, FunnelSpec(), tmp_path / "own")
+    plot_run(planar, plan, log, FunnelSpec(), tmp_path / "given", errors=errors)
+    plot_run(planar, plan, log, FunnelSpec(), tmp_path / "shifted", errors=errors + 0.01)
+    own, given, shifted = ((tmp_path / d / "errors.png").read_bytes() for d in ("own", "given", "shifted"))
+    assert own == given
+    assert shifted != own
+
+
+def test_many_holds_are_drawn_as_the_twelve_largest(planar: Robot, tmp_path: Path) -> None:
+    from PIL import Image
+
+    x0 = planar.task_position(np.array([0.4, 0.7, 0.5]))
+    points = [x0 + [0.02 * np.cos(a), 0.02 * np.sin(a)] for a in np.linspace(0.0, 6.0, 20)]
+    plan = Setpoints(points, move_time=0.05, hold_time=0.05).plan(0.0, x0, None)
+    log = make_log(planar, plan, 200, tau_hat=False)
+    paths = plot_run(planar, plan, log, FunnelSpec(), tmp_path)
+    check_pngs(tmp_path, [name for name in PLOT_FILES if name != "observer.png"], paths)
+    width, _ = Image.open(tmp_path / "hold_errors.png").size
+    assert width == round((1.0 + 2.6 * 12) * 110)

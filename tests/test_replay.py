@@ -9,6 +9,7 @@ import os
 import re
 import shutil
 import subprocess
+import sys
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -25,7 +26,8 @@ from nsppc.model.robot import Robot
 from nsppc.sim.disturbances import PointForce, Window
 from nsppc.sim.simlog import SimLog
 from nsppc.sim.simulator import Simulator
-from nsppc.viz import replay
+from nsppc.viz import meshcat_client, replay, scene
+from nsppc.viz import screenshot as screenshot_module
 from nsppc.viz.replay import ReplayError, export_html, screenshot
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -166,7 +168,7 @@ def changed(a: Path, b: Path) -> float:
 def servers(monkeypatch: pytest.MonkeyPatch) -> Iterator[list[Any]]:
     """Every meshcat server an export starts, with the sockets it listened on while it ran."""
     started: list[Any] = []
-    original = replay._LoopbackServer.start
+    original = meshcat_client.LoopbackServer.start
 
     def start(*args: Any, **kwargs: Any) -> Any:
         server = original(*args, **kwargs)
@@ -174,7 +176,7 @@ def servers(monkeypatch: pytest.MonkeyPatch) -> Iterator[list[Any]]:
         started.append(server)
         return server
 
-    monkeypatch.setattr(replay._LoopbackServer, "start", start)
+    monkeypatch.setattr(meshcat_client.LoopbackServer, "start", start)
     yield started
 
 
@@ -351,7 +353,8 @@ def test_bad_arguments_fail_before_any_server(
     def no_server(*args: Any, **kwargs: Any) -> None:
         raise AssertionError("a server was started for invalid arguments")
 
-    monkeypatch.setattr(replay._LoopbackServer, "start", no_server)
+    monkeypatch.setattr(meshcat_client.LoopbackServer, "start", no_server)
+    monkeypatch.setattr(meshcat_client.LoopbackServer, "launch", no_server)
     options: dict[str, Any] = {"setpoints": None, "forces": (), "fps": 30.0}
     robot, log = planar, planar_log
     for key, value in change.items():
@@ -397,7 +400,7 @@ def test_server_is_stopped_when_the_export_fails(
     def broken(self: Any) -> None:
         raise RuntimeError("drawing failed")
 
-    monkeypatch.setattr(replay._SceneBuilder, "trail", broken)
+    monkeypatch.setattr(scene.SceneBuilder, "trail", broken)
     before_children = children_of(os.getpid())
     with pytest.raises(RuntimeError, match="drawing failed"):
         export_html(planar, planar_log, tmp_path / "r.html")
@@ -409,9 +412,10 @@ def test_server_is_stopped_when_the_export_fails(
 
 
 def test_server_that_does_not_start_is_reported(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(replay, "_SERVER_SCRIPT", "import sys; sys.exit('no meshcat here')")
+    failing = [sys.executable, "-c", "import sys; sys.exit('no meshcat here')"]
+    monkeypatch.setattr(meshcat_client, "server_command", lambda: failing)
     with pytest.raises(ReplayError, match=r"(?s)exited with code 1 before it started.*no meshcat here"):
-        replay._static_scene(lambda vis: None)
+        meshcat_client.static_scene(lambda vis: None)
 
 
 # ------------------------------------------------------------------------------------------ rendering
@@ -429,7 +433,7 @@ def render_pair(name: str, robot: Robot, log: SimLog, setpoints: np.ndarray, fol
     """Screenshots of the replay and of the same replay without the robot (same camera, grid, trail, marks)."""
     drawn = export_html(robot, log, folder / f"{name}.html", setpoints=setpoints)
     bare = folder / f"{name}-no-robot.html"
-    bare.write_text(replay._replay_page(robot, log, setpoints, (), 30.0, None, draw_robot=False), encoding="utf-8")
+    bare.write_text(replay.replay_page(robot, log, setpoints, (), 30.0, None, draw_robot=False), encoding="utf-8")
     return render_both((drawn, drawn.with_suffix(".png")), (bare, bare.with_suffix(".png")))
 
 
@@ -438,7 +442,7 @@ def empty_scene(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     """Two screenshots of an empty meshcat scene."""
     folder = tmp_path_factory.mktemp("empty")
     page = folder / "empty.html"
-    page.write_text(replay._static_scene(lambda vis: None), encoding="utf-8")
+    page.write_text(meshcat_client.static_scene(lambda vis: None), encoding="utf-8")
     return render_both((page, folder / "a.png"), (page, folder / "b.png"))
 
 
@@ -482,7 +486,7 @@ def test_screenshot_script_renders_a_replay(planar_html: Path, tmp_path: Path) -
 def test_screenshot_without_chromium_says_how_to_install(
     planar_html: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(replay.shutil, "which", lambda name: None)
+    monkeypatch.setattr(screenshot_module.shutil, "which", lambda name: None)
     with pytest.raises(ReplayError, match=r"scripts/install_chromium\.sh"):
         screenshot(planar_html, tmp_path / "x.png")
 

@@ -25,7 +25,9 @@ from nsppc.control.protocol import Controller, controller_type
 from nsppc.control.reference import Plan, Setpoints
 from nsppc.errors import ConfigError, FunnelError, NsppcError, RobotModelError
 from nsppc.metrics import RunMetrics, compute_metrics
+from nsppc.metrics_series import task_errors
 from nsppc.model.robot import Robot, as_task
+from nsppc.sim.contacts import contact_json
 from nsppc.sim.disturbances import Disturbance, JointTorque, PointForce, Window, Windows
 from nsppc.sim.simlog import SimLog
 from nsppc.sim.simulator import Simulator
@@ -73,7 +75,8 @@ class RunResult:
         log: The log (partial if the run diverged).
         metrics: Its metrics.
         files: The files written (empty for :func:`run_scenario`).
-        timings: Wall time of each phase [s] (``simulation``, ``metrics``, ``plots``, ``replay``).
+        timings: Wall time of each phase [s] (``simulation``, ``metrics``; :func:`run_experiment` adds ``save``,
+            ``plots``, ``replay`` and ``outputs``).
     """
 
     scenario: Scenario
@@ -242,6 +245,7 @@ def build_scenario(config: ExperimentConfig) -> Scenario:
             measurement_delay=sc.measurement_delay,
             seed=sc.seed,
             engine=sc.engine,  # type: ignore[arg-type]
+            obstacles=config.obstacles,
         )
     except NsppcError as error:
         raise ConfigError(f"simulation/disturbances: {error}") from None
@@ -251,8 +255,8 @@ def build_scenario(config: ExperimentConfig) -> Scenario:
     return Scenario(config, robot, reference, plan, controller, simulator, q0, v0, duration, funnel, forces)
 
 
-def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = None) -> RunResult:
-    """Simulate a scenario and measure it; a diverged run returns its partial log and ``diverged`` metrics."""
+def _simulate(scenario: Scenario, progress: Callable[[float], None] | None) -> tuple[SimLog, float]:
+    """The run's log (partial if it diverged) with the experiment's meta, and the simulation's wall time [s]."""
     from nsppc.errors import SimulationDiverged
 
     start = time.perf_counter()
@@ -273,7 +277,12 @@ def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = 
             "task": scenario.robot.task,
         },
     )
-    start = time.perf_counter()
+    return log, wall
+
+
+def _measure(scenario: Scenario, log: SimLog, wall: float) -> tuple[RunMetrics, FloatArray]:
+    """The run's metrics and its task errors ``(K, m)`` [m, rad] (which the figures reuse)."""
+    errors = task_errors(scenario.robot, scenario.plan, log)
     metrics = compute_metrics(
         scenario.robot,
         scenario.plan,
@@ -281,7 +290,16 @@ def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = 
         scenario.funnel,
         controller=scenario.config.controller.type,
         wall_time_s=wall,
+        errors=errors,
     )
+    return metrics, errors
+
+
+def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = None) -> RunResult:
+    """Simulate a scenario and measure it; a diverged run returns its partial log and ``diverged`` metrics."""
+    log, wall = _simulate(scenario, progress)
+    start = time.perf_counter()
+    metrics, _ = _measure(scenario, log, wall)
     return RunResult(scenario, log, metrics, timings={"simulation": wall, "metrics": time.perf_counter() - start})
 
 
@@ -295,6 +313,8 @@ def run_experiment(
 ) -> RunResult:
     """Run an experiment and write ``log.npz``, ``metrics.json``, plots and ``replay.html`` into ``out_dir``.
 
+    The log is saved in a thread while the figures and the replay are drawn (:func:`nsppc.viz.outputs.write_outputs`).
+
     Args:
         config: The experiment.
         out_dir: Output folder (created).
@@ -303,45 +323,36 @@ def run_experiment(
         progress: Called with the fraction of the simulation done.
 
     Returns:
-        The result, with the files written and the wall time of each phase.
+        The result, with the files written and the wall time of each phase [s]: ``simulation``, ``metrics``,
+        ``plots``, ``replay``, ``save`` (the log, in a thread beside the other two), and ``outputs``, the wall time
+        from the metrics' end until every file but ``metrics.json`` is written.
     """
+    from nsppc.viz.outputs import write_outputs
+
     scenario = build_scenario(config)
-    result = run_scenario(scenario, progress)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    files: list[Path] = []
-    log_path = out_dir / "log.npz"
-    result.log.save(log_path)
-    files.append(log_path)
-    timings = dict(result.timings)
-    if plots if plots is not None else config.output.plots:
-        from nsppc.viz.plots import plot_run
-
-        start = time.perf_counter()
-        files += plot_run(scenario.robot, scenario.plan, result.log, scenario.funnel, out_dir, title=config.name)
-        timings["plots"] = time.perf_counter() - start
-    if html if html is not None else config.output.html:
-        from nsppc.viz.replay import export_html
-
-        start = time.perf_counter()
-        files.append(
-            export_html(
-                scenario.robot,
-                result.log,
-                out_dir / "replay.html",
-                setpoints=scenario.reference.points,
-                forces=scenario.forces,
-                fps=config.output.fps,
-                title=config.name,
-            )
-        )
-        timings["replay"] = time.perf_counter() - start
+    log, wall = _simulate(scenario, progress)
+    start = time.perf_counter()
+    metrics, errors = _measure(scenario, log, wall)
+    timings = {"simulation": wall, "metrics": time.perf_counter() - start}
+    files, output_timings = write_outputs(
+        scenario,
+        out_dir,
+        log,
+        errors,
+        plots=plots if plots is not None else config.output.plots,
+        html=html if html is not None else config.output.html,
+        fps=config.output.fps,
+        title=config.name,
+    )
+    timings.update(output_timings)
     metrics_path = out_dir / "metrics.json"
     record = {
         "experiment": config.name,
-        **result.metrics.to_json_dict(),
+        **metrics.to_json_dict(),
+        **contact_json(scenario.simulator, log),
         "warnings": list(getattr(scenario.controller, "warnings", [])),  # e.g. PPC's sample-time check
         "timings_s": timings,
     }
     atomic_write_bytes(metrics_path, (json.dumps(record, indent=2, allow_nan=False) + "\n").encode())
     files.append(metrics_path)
-    return dataclasses.replace(result, files=tuple(files), timings=timings)
+    return RunResult(scenario, log, metrics, files=tuple(files), timings=timings)

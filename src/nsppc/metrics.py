@@ -1,9 +1,11 @@
 """The metrics of one run, computed the same way for every controller (PPC and the baselines).
 
-Nothing here trusts a controller's diagnostics for the error: the task error is recomputed from the logged state
-with :meth:`Robot.terms` and :func:`nsppc.control.task.task_error`, and the PPC funnel of the scenario is rebuilt
-from that
-error, so a baseline is judged against exactly the funnel the PPC controller would have had on its trajectory.
+Nothing here trusts a controller's diagnostics for the error: the task error is recomputed from the logged
+configuration (the end-effector pose by forward kinematics, :func:`nsppc.metrics_series.task_errors`, with the
+error of :func:`nsppc.control.task.task_error`), and the PPC funnel of the scenario is rebuilt from that error, so
+a baseline is judged against exactly the funnel the PPC controller would have had on its trajectory. The
+per-step series (error, funnel, task forces) are in :mod:`nsppc.metrics_series`; their names are importable from
+here too.
 
 Notation: ``K`` logged control steps at times ``t_k``; ``e_k`` the task error at step ``k`` (``m`` rows: the
 position rows ``e_pos`` [m], then for the pose task the orientation rows ``e_rot = log(R R_dᵀ)`` [rad]);
@@ -64,9 +66,20 @@ from typing import Any
 import numpy as np
 
 from nsppc.control.funnel import FunnelSpec
-from nsppc.control.ppc import PPCParams
 from nsppc.control.reference import Plan
-from nsppc.control.task import task_error
+from nsppc.metrics_series import (
+    TIME_TOLERANCE,
+    deflection,
+    funnel_bounds,
+    funnel_margins,
+    hold_indices,
+    jsharp_transpose,
+    position_rows,
+    restart_indices,
+    task_errors,
+    task_forces,
+    task_funnel,
+)
 from nsppc.model.robot import Robot
 from nsppc.sim.simlog import SimLog
 
@@ -86,10 +99,6 @@ __all__ = [
 ]
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
-IntArray = np.ndarray[Any, np.dtype[np.intp]]
-
-#: Tolerance on times when deciding whether a step is at or after a restart or inside a hold [s].
-TIME_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -188,175 +197,7 @@ def _json_clean(value: Any) -> Any:
     return value
 
 
-# ---------------------------------------------------------------------------------------------------- helpers
-
-
-def position_rows(robot: Robot) -> int:
-    """Number of position rows of the robot's task error (2 for ``xy``, else 3)."""
-    return 2 if robot.task == "xy" else 3
-
-
-def task_funnel(robot: Robot, funnel: FunnelSpec, orientation_rho_inf: float | None = None) -> FunnelSpec:
-    """The funnel spec with one ρ∞ per task row, as the PPC controller builds it.
-
-    Args:
-        robot: The robot (only its task matters).
-        funnel: The scenario's funnel, as given to :class:`nsppc.PPCParams`.
-        orientation_rho_inf: ρ∞ of the pose task's orientation rows when ``funnel.rho_inf`` is one value
-            [rad]; ``None`` uses the :class:`nsppc.PPCParams` default.
-
-    Returns:
-        ``funnel`` unchanged except for the pose task with one ``rho_inf`` (see :meth:`FunnelSpec.for_task`).
-
-    Raises:
-        FunnelError: A single fixed ``rho0`` for the pose task.
-    """
-    rho_rot = PPCParams().orientation_rho_inf if orientation_rho_inf is None else orientation_rho_inf
-    return funnel.for_task(robot.task_dim, rho_rot)
-
-
-def restart_indices(plan: Plan, t: FloatArray) -> IntArray:
-    """For each plan restart, the index of the first logged step at or after it (``len(t)`` if none)."""
-    restarts = np.asarray(plan.restarts, dtype=float)
-    return np.searchsorted(np.asarray(t, dtype=float), restarts - TIME_TOLERANCE, side="left").astype(np.intp)
-
-
-def hold_indices(plan: Plan, t: FloatArray) -> list[tuple[int, int]]:
-    """For each plan hold, the half-open range ``(first, end)`` of its logged steps (empty if not reached)."""
-    times = np.asarray(t, dtype=float)
-    ranges = []
-    for start, stop in plan.holds:
-        first = int(np.searchsorted(times, start - TIME_TOLERANCE, side="left"))
-        end = int(np.searchsorted(times, stop - TIME_TOLERANCE, side="left"))
-        ranges.append((first, max(first, end)))
-    return ranges
-
-
-def _evaluate(
-    robot: Robot, plan: Plan, log: SimLog, indices: IntArray, *, forces: bool = False
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Errors, task positions and (if ``forces``) task forces ``J#ᵀτ̂`` and ``J#ᵀτ_d`` at the given steps.
-
-    Rows whose state is not finite are NaN. Without ``forces`` (or without ``tau_hat``) the force arrays are
-    NaN; without ``tau_hat`` only the estimate is.
-    """
-    n = len(indices)
-    m, k = robot.task_dim, position_rows(robot)
-    errors = np.full((n, m), np.nan)
-    positions = np.full((n, k), np.nan)
-    estimate = np.full((n, m), np.nan)
-    truth = np.full((n, m), np.nan)
-    tau_hat = log.diagnostics.get("tau_hat") if forces else None
-    for row, step in enumerate(indices):
-        q, v = log.q[step], log.v[step]
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-            continue
-        terms = robot.terms(q, v)
-        errors[row] = task_error(terms, plan.sample(float(log.t[step]))).e
-        positions[row] = terms.x
-        if forces:
-            jsharp_t = _jsharp_transpose(terms.J, terms.Minv)
-            truth[row] = jsharp_t @ log.tau_d[step]
-            if tau_hat is not None:
-                estimate[row] = jsharp_t @ np.asarray(tau_hat[step], dtype=float)
-    return errors, positions, estimate, truth
-
-
-def _jsharp_transpose(J: FloatArray, Minv: FloatArray) -> FloatArray:
-    """``J#ᵀ = Mx J M⁻¹`` with ``Mx = (J M⁻¹ Jᵀ)⁻¹`` (pseudo-inverse at a singular configuration)."""
-    JMinv = J @ Minv
-    Lambda_inv = JMinv @ J.T
-    try:
-        return np.asarray(np.linalg.solve(Lambda_inv, JMinv), dtype=np.float64)
-    except np.linalg.LinAlgError:
-        return np.asarray(np.linalg.pinv(Lambda_inv) @ JMinv, dtype=np.float64)
-
-
-def task_errors(robot: Robot, plan: Plan, log: SimLog) -> FloatArray:
-    """The task error at every logged step, recomputed from ``log.q`` and ``log.v``.
-
-    Args:
-        robot: The robot whose kinematics define the error (its ``Data`` is used).
-        plan: The run's plan (the reference bound to the start).
-        log: The run.
-
-    Returns:
-        ``e`` of :func:`nsppc.control.task.task_error`, shape ``(K, m)`` [m, rad]; NaN rows where the state is not
-        finite.
-    """
-    return _evaluate(robot, plan, log, np.arange(len(log), dtype=np.intp))[0]
-
-
-def task_forces(
-    robot: Robot, plan: Plan, log: SimLog, indices: IntArray | None = None
-) -> tuple[FloatArray, FloatArray]:
-    """The observer's task-space estimate ``J#ᵀτ̂`` and the truth ``J#ᵀτ_d`` at the given steps.
-
-    Args:
-        robot: The robot (``J``, ``M⁻¹`` from :meth:`Robot.terms` at each logged state).
-        plan: The run's plan.
-        log: The run; the estimate is NaN when it has no ``"tau_hat"`` diagnostic.
-        indices: Steps to evaluate (default: all).
-
-    Returns:
-        Estimate and truth, each ``(len(indices), m)`` [N, N m].
-    """
-    steps = np.arange(len(log), dtype=np.intp) if indices is None else np.asarray(indices, dtype=np.intp)
-    _, _, estimate, truth = _evaluate(robot, plan, log, steps, forces=True)
-    return estimate, truth
-
-
-def funnel_bounds(
-    plan: Plan, t: FloatArray, e: FloatArray, funnel: FunnelSpec
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """The PPC funnel of the scenario rebuilt on a run's error (see the module docstring).
-
-    Args:
-        plan: The run's plan (its restart times).
-        t: Times of the steps ``(K,)`` [s], increasing.
-        e: Errors at those steps ``(K, m)`` [m, rad]; each restart uses the error at its first step.
-        funnel: The funnel spec with one value per row, or one for all (see :func:`task_funnel`).
-
-    Returns:
-        ``lower``, ``upper`` and ``ρ``, each ``(K, m)``; NaN before the first restart.
-    """
-    times = np.asarray(t, dtype=float)
-    errors = np.asarray(e, dtype=float)
-    K, m = errors.shape
-    lower, upper, rho = (np.full((K, m), np.nan) for _ in range(3))
-    starts = restart_indices(plan, times)
-    for i, first in enumerate(starts):
-        end = int(starts[i + 1]) if i + 1 < len(starts) else K
-        if first >= K or end <= first:
-            continue  # not reached, or superseded by a later restart at the same step
-        f = funnel.start(float(times[first]), errors[first], strict=False)
-        r = (f.rho0 - f.rho_inf) * np.exp(-f.decay * (times[first:end, None] - f.t0)) + f.rho_inf
-        lo, up = f.bounds(r)
-        lower[first:end], upper[first:end], rho[first:end] = lo, up, r
-    return lower, upper, rho
-
-
-def funnel_margins(e: FloatArray, lower: FloatArray, upper: FloatArray, rho: FloatArray) -> FloatArray:
-    """Per step, the smallest over rows of ``min(upper − e, e − lower) / ρ`` (NaN without a funnel), ``(K,)``."""
-    with np.errstate(invalid="ignore"):
-        margin = np.minimum(upper - e, e - lower) / rho
-    out = np.full(margin.shape[0], np.nan)
-    has = np.all(np.isfinite(rho), axis=1)
-    if np.any(has):
-        # a non-finite error inside a funnel is outside it
-        rows = np.where(np.isfinite(margin[has]), margin[has], -np.inf)
-        out[has] = np.min(rows, axis=1)
-    return out
-
-
 # ---------------------------------------------------------------------------------------------------- metrics
-
-
-def _deflection(robot: Robot, q: FloatArray) -> FloatArray:
-    """``‖q_k ⊖ q_0‖`` for each row of ``q`` [rad]."""
-    if robot.nq == robot.nv:
-        return np.asarray(np.linalg.norm(q - q[0], axis=1), dtype=np.float64)
-    return np.array([np.linalg.norm(robot.difference(q[0], qk)) for qk in q])
 
 
 def _settle_time(
@@ -383,6 +224,7 @@ def compute_metrics(
     wall_time_s: float,
     settle_tolerance: float = 1e-3,
     orientation_rho_inf: float | None = None,
+    errors: FloatArray | None = None,
 ) -> RunMetrics:
     """The metrics of one run (see the module docstring for their definitions).
 
@@ -396,6 +238,8 @@ def compute_metrics(
         settle_tolerance: Error norm below which the end effector counts as settled [m].
         orientation_rho_inf: ρ∞ of the pose task's orientation rows when ``funnel.rho_inf`` is one value [rad];
             ``None`` uses the :class:`nsppc.PPCParams` default.
+        errors: The run's task errors ``(K, m)`` if already computed by :func:`task_errors` (the figures use
+            them too) [m, rad]; default: computed here.
 
     Returns:
         The metrics.
@@ -405,7 +249,7 @@ def compute_metrics(
     K = len(log)
     k = position_rows(robot)
     pose = robot.task == "pose"
-    e = task_errors(robot, plan, log)
+    e = task_errors(robot, plan, log) if errors is None else np.asarray(errors, dtype=float)
     lower, upper, rho = funnel_bounds(plan, t, e, spec)
     margins = funnel_margins(e, lower, upper, rho)
     has_funnel = np.isfinite(margins) | np.isneginf(margins)
@@ -425,7 +269,7 @@ def compute_metrics(
         observer_error: float | None = None
         if tau_hat is not None:
             terms = robot.terms(log.q[last], log.v[last])
-            jsharp_t = _jsharp_transpose(terms.J, terms.Minv)
+            jsharp_t = jsharp_transpose(terms.J, terms.Minv)
             observer_error = float(
                 np.linalg.norm(jsharp_t @ (np.asarray(tau_hat[last], dtype=float) - log.tau_d[last]))
             )
@@ -440,7 +284,7 @@ def compute_metrics(
                 rms_error=float(np.sqrt(np.mean(hold_norms**2))),
                 final_error=float(hold_norms[-1]),
                 max_orientation_error=None if rot_norms is None else float(np.max(rot_norms[first:end])),
-                null_deflection=float(np.max(_deflection(robot, log.q[first:end]))),
+                null_deflection=float(np.max(deflection(robot, log.q[first:end]))),
                 settle_time=_settle_time(plan, t, norms, float(start), end, settle_tolerance),
                 observer_error=observer_error,
             )

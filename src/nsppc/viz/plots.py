@@ -1,16 +1,15 @@
 """Figures of a run (like the paper's Figs. 4–7) and of several controllers on one scenario, as PNG files.
 
 Everything is drawn on :class:`matplotlib.figure.Figure` objects with the Agg canvas (no ``pyplot``, no global
-state) and written atomically (:func:`nsppc.atomic.atomic_write_bytes`). The task error and the funnel are
-recomputed from the logged states as in :mod:`nsppc.metrics`, so every controller is drawn against the same
-funnel. Long runs are decimated for drawing (a few thousand points per curve, finer inside the holds); the
-restart steps are always kept, so the funnel drawn is the one of the full log.
+state) and written atomically (:func:`nsppc.atomic.atomic_write_bytes`). The task error and the funnel are those
+of :mod:`nsppc.metrics`, so every controller is drawn against the same funnel. Long runs are decimated to about
+one bucket of steps per pixel, each keeping the minimum and maximum of every curve and of the distance to the
+funnel's bounds (:mod:`nsppc.viz.plot_data`), so every peak and every step outside the funnel stays visible.
 """
 
 from __future__ import annotations
 
 import io
-import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -23,17 +22,11 @@ from matplotlib.figure import Figure
 from nsppc.atomic import atomic_write_bytes
 from nsppc.control.funnel import FunnelSpec
 from nsppc.control.reference import Plan
-from nsppc.metrics import (
-    _deflection,
-    _evaluate,
-    funnel_bounds,
-    hold_indices,
-    position_rows,
-    restart_indices,
-    task_funnel,
-)
+from nsppc.metrics_series import deflection, position_rows
 from nsppc.model.robot import Robot
 from nsppc.sim.simlog import SimLog
+from nsppc.viz.decimate import envelope_indices, uniform_indices
+from nsppc.viz.plot_data import PATH_BUCKETS, RUN_BUCKETS, Hold, RunData
 
 __all__ = ["PLOT_FILES", "plot_comparison", "plot_run"]
 
@@ -50,10 +43,16 @@ PLOT_FILES: tuple[str, ...] = (
     "observer.png",
 )
 
-#: Points per curve over the whole run, and per hold in the zoomed figures.
-_RUN_POINTS = 4000
-_HOLD_POINTS = 800
+#: Buckets of steps per hold in the zoomed figures (about one per pixel of a panel's width).
+_HOLD_BUCKETS = 300
+#: Holds drawn one per column in ``hold_errors.png``; with more, the ones with the largest peak errors.
+_MAX_HOLD_COLUMNS = 12
+#: Holds named in the legend of ``null_deflection.png``.
+_MAX_LEGEND_HOLDS = 24
 _DPI = 110
+#: Figure margins and gaps between axes [in]: room for tick labels, axis labels and titles.
+_MARGIN_LEFT, _MARGIN_RIGHT, _MARGIN_BOTTOM, _MARGIN_TOP, _MARGIN_TOP_TITLE = 0.95, 0.2, 0.55, 0.3, 0.6
+_GAP_H, _GAP_W = 0.5, 0.75
 _HOLD_COLOR = "0.9"
 _BOUND_STYLE: dict[str, Any] = {"color": "k", "linestyle": "--", "linewidth": 0.9}
 
@@ -68,25 +67,6 @@ def _save(fig: Figure, path: Path) -> Path:
     fig.savefig(buffer, format="png", dpi=_DPI)
     atomic_write_bytes(path, buffer.getvalue())
     return path
-
-
-def _stride(count: int, points: int) -> int:
-    return max(1, math.ceil(count / points))
-
-
-def _sample_indices(plan: Plan, t: FloatArray, run_points: int, hold_points: int) -> IntArray:
-    """Decimated steps: a uniform grid, finer in holds, and every restart step and hold edge."""
-    K = len(t)
-    if K == 0:
-        return np.zeros(0, dtype=np.intp)
-    parts = [np.arange(0, K, _stride(K, run_points)), np.array([K - 1])]
-    starts = restart_indices(plan, t)
-    parts.append(starts[starts < K])
-    for first, end in hold_indices(plan, t):
-        if end > first:
-            parts.append(np.arange(first, end, _stride(end - first, hold_points)))
-            parts.append(np.array([first, end - 1]))
-    return np.unique(np.concatenate(parts)).astype(np.intp)
 
 
 def _row_labels(robot: Robot) -> list[tuple[str, str]]:
@@ -120,7 +100,19 @@ def _empty_note(ax: Axes, text: str = "no logged steps") -> None:
 
 
 def _figure(rows: int, cols: int, width: float, height: float, title: str) -> tuple[Figure, list[list[Axes]]]:
-    fig = Figure(figsize=(width, height), layout="constrained")
+    """A figure of ``rows`` x ``cols`` axes with fixed margins [in] (a layout engine would draw it twice)."""
+    fig = Figure(figsize=(width, height))
+    top = _MARGIN_TOP_TITLE if title else _MARGIN_TOP
+    axes_h = (height - top - _MARGIN_BOTTOM - (rows - 1) * _GAP_H) / rows
+    axes_w = (width - _MARGIN_LEFT - _MARGIN_RIGHT - (cols - 1) * _GAP_W) / cols
+    fig.subplots_adjust(
+        left=_MARGIN_LEFT / width,
+        right=1.0 - _MARGIN_RIGHT / width,
+        bottom=_MARGIN_BOTTOM / height,
+        top=1.0 - top / height,
+        hspace=_GAP_H / max(axes_h, 0.1),
+        wspace=_GAP_W / max(axes_w, 0.1),
+    )
     grid = fig.subplots(rows, cols, squeeze=False)
     axes = [[grid[i][j] for j in range(cols)] for i in range(rows)]
     if title:
@@ -128,31 +120,13 @@ def _figure(rows: int, cols: int, width: float, height: float, title: str) -> tu
     return fig, axes
 
 
-class _RunData:
-    """The decimated quantities of one run that the figures draw."""
-
-    def __init__(self, robot: Robot, plan: Plan, log: SimLog, funnel: FunnelSpec, forces: bool) -> None:
-        self.robot, self.plan, self.log = robot, plan, log
-        t_all = np.asarray(log.t, dtype=float)
-        self.idx = _sample_indices(plan, t_all, _RUN_POINTS, _HOLD_POINTS)
-        self.t = t_all[self.idx]
-        self.e, self.x, self.estimate, self.truth = _evaluate(robot, plan, log, self.idx, forces=forces)
-        self.lower, self.upper, self.rho = funnel_bounds(plan, self.t, self.e, task_funnel(robot, funnel))
-        # per hold: positions in the decimated arrays and the full-resolution step range
-        self.holds: list[tuple[int, float, float, IntArray, tuple[int, int]]] = []
-        for index, ((start, stop), (first, end)) in enumerate(zip(plan.holds, hold_indices(plan, t_all), strict=True)):
-            if end > first:
-                rows = np.flatnonzero((self.idx >= first) & (self.idx < end)).astype(np.intp)
-                self.holds.append((index, float(start), float(stop), rows, (first, end)))
-
-
 # ---------------------------------------------------------------------------------------------------- figures
 
 
-def _plot_phase(data: _RunData, path: Path, title: str) -> Path:
+def _plot_phase(data: RunData, path: Path, title: str) -> Path:
     fig, axes = _figure(1, 1, 6.0, 5.5, title)
     ax = axes[0][0]
-    x = data.x
+    x = data.path()
     if len(x):
         ax.plot(x[:, 0], x[:, 1], color="C0", linewidth=1.2, label="end effector")
         ax.plot(x[0, 0], x[0, 1], "o", color="C2", markersize=7, label="start", zorder=5)
@@ -164,10 +138,11 @@ def _plot_phase(data: _RunData, path: Path, title: str) -> Path:
     if holds:
         points = np.array([data.plan.sample(float(start)).position[:2] for start, _ in holds])
         ax.plot(points[:, 0], points[:, 1], "*", color="C1", markersize=11, linestyle="none", label="set points")
-        for i, point in enumerate(points):
+        for i, point in enumerate(points[:_MAX_LEGEND_HOLDS]):
             ax.annotate(str(i + 1), point, textcoords="offset points", xytext=(6, 6), fontsize=8)
     elif len(data.t):
-        desired = np.array([data.plan.sample(float(ti)).position[:2] for ti in data.t])
+        times = data.t[uniform_indices(len(data.t), PATH_BUCKETS)]
+        desired = np.array([data.plan.sample(float(ti)).position[:2] for ti in times])
         ax.plot(desired[:, 0], desired[:, 1], "--", color="C1", linewidth=1.0, label="reference")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -177,7 +152,7 @@ def _plot_phase(data: _RunData, path: Path, title: str) -> Path:
     return _save(fig, path)
 
 
-def _plot_errors(data: _RunData, path: Path, title: str) -> Path:
+def _plot_errors(data: RunData, path: Path, title: str) -> Path:
     labels = _row_labels(data.robot)
     m = len(labels)
     fig, axes = _figure(m, 1, 9.0, 1.0 + 1.8 * m, title)
@@ -185,9 +160,11 @@ def _plot_errors(data: _RunData, path: Path, title: str) -> Path:
         ax = axes[i][0]
         _shade_holds(ax, data.plan, data.t)
         if len(data.t):
-            ax.plot(data.t, data.e[:, i], color="C0", linewidth=1.0, label=name)
-            ax.plot(data.t, data.lower[:, i], **_BOUND_STYLE, label="funnel")
-            ax.plot(data.t, data.upper[:, i], **_BOUND_STYLE)
+            idx = data.envelope(i)
+            t = data.t[idx]
+            ax.plot(t, data.e[idx, i], color="C0", linewidth=1.0, label=name)
+            ax.plot(t, data.lower[idx, i], **_BOUND_STYLE, label="funnel")
+            ax.plot(t, data.upper[idx, i], **_BOUND_STYLE)
             if i == 0:
                 ax.legend(loc="upper right", fontsize=8)
         else:
@@ -198,23 +175,38 @@ def _plot_errors(data: _RunData, path: Path, title: str) -> Path:
     return _save(fig, path)
 
 
-def _plot_hold_errors(data: _RunData, path: Path, title: str) -> Path:
+def _shown_holds(data: RunData) -> list[Hold]:
+    """The holds of ``hold_errors.png``: all, or the :data:`_MAX_HOLD_COLUMNS` with the largest peak error."""
+    if len(data.holds) <= _MAX_HOLD_COLUMNS:
+        return data.holds
+    k = position_rows(data.robot)
+    norms = np.linalg.norm(data.e[:, :k], axis=1)
+    peaks = [float(np.nanmax(norms[h.first : h.end], initial=-np.inf)) for h in data.holds]
+    chosen = sorted(np.argsort(peaks, kind="stable")[::-1][:_MAX_HOLD_COLUMNS])
+    return [data.holds[i] for i in chosen]
+
+
+def _plot_hold_errors(data: RunData, path: Path, title: str) -> Path:
     labels = _row_labels(data.robot)
-    m, n = len(labels), max(1, len(data.holds))
+    shown = _shown_holds(data)
+    if len(shown) < len(data.holds):
+        title = f"{title} ({len(shown)} of {len(data.holds)}: the largest peak errors)"
+    m, n = len(labels), max(1, len(shown))
     fig, axes = _figure(m, n, 1.0 + 2.6 * n, 0.8 + 1.7 * m, title)
-    if not data.holds:
+    if not shown:
         _empty_note(axes[0][0], "no hold reached")
-    for j, (index, start, _stop, rows, _) in enumerate(data.holds):
-        t = data.t[rows] - start
+    for j, hold in enumerate(shown):
         for i, (name, unit) in enumerate(labels):
+            idx = data.envelope(i, hold.first, hold.end, _HOLD_BUCKETS)
+            t = data.t[idx] - hold.start
             ax = axes[i][j]
-            ax.plot(t, data.e[rows, i], color="C0", linewidth=1.0)
-            ax.plot(t, data.lower[rows, i], **_BOUND_STYLE)
-            ax.plot(t, data.upper[rows, i], **_BOUND_STYLE)
+            ax.plot(t, data.e[idx, i], color="C0", linewidth=1.0)
+            ax.plot(t, data.lower[idx, i], **_BOUND_STYLE)
+            ax.plot(t, data.upper[idx, i], **_BOUND_STYLE)
             ax.grid(True, alpha=0.3)
             ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3))
             if i == 0:
-                ax.set_title(f"hold {index + 1} (t = {start:.3g} s)", fontsize=9)
+                ax.set_title(f"hold {hold.index + 1} (t = {hold.start:.3g} s)", fontsize=9)
             if j == 0:
                 ax.set_ylabel(f"{name} [{unit}]")
             if i == m - 1:
@@ -222,20 +214,24 @@ def _plot_hold_errors(data: _RunData, path: Path, title: str) -> Path:
     return _save(fig, path)
 
 
-def _plot_torques(data: _RunData, path: Path, title: str) -> Path:
+def _plot_torques(data: RunData, path: Path, title: str) -> Path:
     robot, log = data.robot, data.log
     names = robot.joint_names
     n = robot.nv
     fig, axes = _figure(n, 1, 9.0, 1.0 + 1.5 * n, title)
-    tau = log.tau[data.idx]
-    saturated = log.saturated[data.idx]
+    tau = np.asarray(log.tau, dtype=float)
+    saturated = np.asarray(log.saturated, dtype=bool)
+    # one saturated step per bucket that has any (the maximum of the flag), for the markers
+    flagged = envelope_indices(saturated.astype(float), RUN_BUCKETS) if len(data.t) else np.zeros(0, np.intp)
+    marks = flagged[saturated[flagged]]
     for j in range(n):
         ax = axes[j][0]
         _shade_holds(ax, data.plan, data.t)
         if len(data.t):
-            ax.plot(data.t, tau[:, j], color=f"C{j % 10}", linewidth=1.0)
-            if np.any(saturated):
-                ax.plot(data.t[saturated], tau[saturated, j], ".", color="C3", markersize=2, label="saturated")
+            idx = envelope_indices(tau[:, j], RUN_BUCKETS, data.keep)
+            ax.plot(data.t[idx], tau[idx, j], color=f"C{j % 10}", linewidth=1.0)
+            if len(marks):
+                ax.plot(data.t[marks], tau[marks, j], ".", color="C3", markersize=2, label="saturated")
                 ax.legend(loc="upper right", fontsize=8)
         else:
             _empty_note(ax)
@@ -246,16 +242,17 @@ def _plot_torques(data: _RunData, path: Path, title: str) -> Path:
     return _save(fig, path)
 
 
-def _plot_null_deflection(data: _RunData, path: Path, title: str) -> Path:
+def _plot_null_deflection(data: RunData, path: Path, title: str) -> Path:
     fig, axes = _figure(1, 1, 8.0, 4.0, title)
     ax = axes[0][0]
     log = data.log
-    for index, start, _stop, rows, (first, _end) in data.holds:
-        steps = data.idx[rows]
-        deflection = _deflection(data.robot, np.vstack([log.q[first][None, :], log.q[steps]]))[1:]
-        ax.plot(log.t[steps] - start, deflection, linewidth=1.0, label=f"hold {index + 1}")
+    for hold in data.holds:
+        values = deflection(data.robot, log.q[hold.first : hold.end])
+        idx = envelope_indices(values, _HOLD_BUCKETS)
+        ax.plot(data.t[hold.first + idx] - hold.start, values[idx], linewidth=1.0, label=f"hold {hold.index + 1}")
     if data.holds:
-        ax.legend(loc="best", fontsize=8, ncol=max(1, len(data.holds) // 8))
+        if len(data.holds) <= _MAX_LEGEND_HOLDS:
+            ax.legend(loc="best", fontsize=8, ncol=max(1, len(data.holds) // 8))
     else:
         _empty_note(ax, "no hold reached")
     ax.set_xlabel("t − hold start [s]")
@@ -264,16 +261,17 @@ def _plot_null_deflection(data: _RunData, path: Path, title: str) -> Path:
     return _save(fig, path)
 
 
-def _plot_observer(data: _RunData, path: Path, title: str) -> Path:
+def _plot_observer(data: RunData, path: Path, title: str) -> Path:
     labels = _force_labels(data.robot)
     m = len(labels)
     fig, axes = _figure(m, 1, 9.0, 1.0 + 1.7 * m, title)
+    t = data.t[data.force_idx]
     for i, (name, unit) in enumerate(labels):
         ax = axes[i][0]
         _shade_holds(ax, data.plan, data.t)
-        if len(data.t):
-            ax.plot(data.t, data.truth[:, i], color="k", linewidth=1.2, label="J#ᵀτ_d (truth)")
-            ax.plot(data.t, data.estimate[:, i], color="C1", linewidth=1.0, linestyle="--", label="J#ᵀτ̂ (estimate)")
+        if len(t):
+            ax.plot(t, data.truth[:, i], color="k", linewidth=1.2, label="J#ᵀτ_d (truth)")
+            ax.plot(t, data.estimate[:, i], color="C1", linewidth=1.0, linestyle="--", label="J#ᵀτ̂ (estimate)")
             if i == 0:
                 ax.legend(loc="upper right", fontsize=8)
         else:
@@ -288,7 +286,14 @@ def _plot_observer(data: _RunData, path: Path, title: str) -> Path:
 
 
 def plot_run(
-    robot: Robot, plan: Plan, log: SimLog, funnel: FunnelSpec, out_dir: Path, *, title: str = ""
+    robot: Robot,
+    plan: Plan,
+    log: SimLog,
+    funnel: FunnelSpec,
+    out_dir: Path,
+    *,
+    title: str = "",
+    errors: FloatArray | None = None,
 ) -> list[Path]:
     """Draw the figures of one run into ``out_dir`` (created if missing).
 
@@ -305,6 +310,8 @@ def plot_run(
         funnel: The scenario's funnel (expanded per row by :func:`nsppc.metrics.task_funnel`).
         out_dir: Folder for the PNG files.
         title: Prefix of each figure's title.
+        errors: The run's task errors ``(K, m)`` if already computed (:func:`nsppc.metrics_series.task_errors`)
+            [m, rad]; default: computed here.
 
     Returns:
         The paths written, in the order above.
@@ -312,7 +319,7 @@ def plot_run(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     has_observer = "tau_hat" in log.diagnostics
-    data = _RunData(robot, plan, log, funnel, forces=has_observer)
+    data = RunData(robot, plan, log, funnel, forces=has_observer, errors=errors)
     head = f"{title}: " if title else ""
     tail = f" (diverged at t = {float(log.t[-1]):.4g} s)" if log.diverged and len(log) else ""
     paths = [
@@ -348,7 +355,7 @@ def plot_comparison(
     path = Path(out_path)
     path.parent.mkdir(parents=True, exist_ok=True)
     items: Sequence[tuple[str, tuple[Robot, Plan, SimLog]]] = list(runs.items())
-    datas = [(name, _RunData(robot, plan, log, funnel, forces=False)) for name, (robot, plan, log) in items]
+    datas = [(name, RunData(robot, plan, log, funnel, forces=False)) for name, (robot, plan, log) in items]
     if not datas:
         fig, axes = _figure(1, 1, 6.0, 3.0, title)
         _empty_note(axes[0][0], "no runs")
@@ -363,10 +370,12 @@ def plot_comparison(
         _empty_note(axes[0][0], "no holds")
     reached = [False] * n
     for c, (name, data) in enumerate(datas):
-        for index, start, _stop, rows, _ in data.holds:
+        for hold in data.holds:
+            index = hold.index
             reached[index] = True
-            t = data.t[rows] - start
             for i in range(min(m, data.e.shape[1])):
+                rows = data.envelope(i, hold.first, hold.end, _HOLD_BUCKETS)
+                t = data.t[rows] - hold.start
                 axes[i][index].plot(t, data.e[rows, i], color=f"C{c % 10}", linewidth=1.0, label=name)
                 if c == 0:
                     axes[i][index].plot(t, data.lower[rows, i], **_BOUND_STYLE)

@@ -1,0 +1,84 @@
+"""The run's files: the log saved in a thread beside the figures and the replay; errors raised, nothing left running."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+from nsppc.config import load_config
+from nsppc.experiment import Scenario, build_scenario
+from nsppc.metrics_series import task_errors
+from nsppc.sim.simlog import SimLog
+from nsppc.viz.errors import ReplayError
+from nsppc.viz.outputs import write_outputs
+from nsppc.viz.plots import PLOT_FILES
+
+
+@pytest.fixture(scope="module")
+def scenario() -> Scenario:
+    return build_scenario(load_config(ROOT / "configs/paper_planar_step.yaml"))
+
+
+def hand_log(scenario: Scenario, steps: int = 400) -> SimLog:
+    rng = np.random.default_rng(0)
+    n = scenario.robot.nv
+    q = scenario.q0 + np.cumsum(1e-3 * rng.standard_normal((steps, n)), axis=0)
+    zeros = np.zeros((steps, n))
+    return SimLog(
+        t=0.01 * np.arange(steps),
+        q=q,
+        v=zeros,
+        tau=rng.standard_normal((steps, n)),
+        tau_cmd=zeros,
+        tau_d=zeros,
+        x=np.array([scenario.robot.task_position(qk) for qk in q]),
+        saturated=np.zeros(steps, dtype=bool),
+        diagnostics={"tau_hat": zeros + 1.0, "e": zeros},
+        meta={"dt": 0.01, "controller": "hand"},
+    )
+
+
+def children() -> set[int]:
+    found = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            text = stat.read_text()
+        except OSError:
+            continue
+        fields = text[text.rindex(")") + 2 :].split()
+        if int(fields[1]) == os.getpid() and fields[0] != "Z":
+            found.add(int(stat.parent.name))
+    return found
+
+
+def test_every_file_is_written_and_no_child_is_left(scenario: Scenario, tmp_path: Path) -> None:
+    before = children()
+    log = hand_log(scenario)
+    errors = task_errors(scenario.robot, scenario.plan, log)
+    files, timings = write_outputs(
+        scenario, tmp_path / "out", log, errors, plots=True, html=True, fps=10.0, title="hand"
+    )
+    assert [p.name for p in files] == ["log.npz", *PLOT_FILES, "replay.html"]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted(p.name for p in files)
+    np.testing.assert_array_equal(SimLog.load(tmp_path / "out" / "log.npz").q, log.q)
+    assert "<title>hand" in (tmp_path / "out" / "replay.html").read_text(encoding="utf-8")
+    assert set(timings) == {"save", "plots", "replay", "outputs"}
+    assert children() == before
+
+
+def test_a_failing_replay_is_raised_in_the_parent(scenario: Scenario, tmp_path: Path) -> None:
+    before = children()
+    log = hand_log(scenario, 50)
+    q = log.q.copy()
+    q[30] = np.nan
+    broken = SimLog(**{**log.__dict__, "q": q})
+    errors = task_errors(scenario.robot, scenario.plan, broken)
+    with pytest.raises(ReplayError, match="not finite"):
+        write_outputs(scenario, tmp_path, broken, errors, plots=False, html=True)
+    assert not (tmp_path / "replay.html").exists()
+    assert (tmp_path / "log.npz").exists()  # the log is saved all the same
+    assert children() == before
