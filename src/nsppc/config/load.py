@@ -15,6 +15,7 @@ from nsppc.config.sections import (
     parse_controller,
     parse_disturbance,
     parse_funnel,
+    parse_obstacle,
     parse_reference,
     parse_robot,
     parse_simulation,
@@ -24,7 +25,7 @@ from nsppc.errors import ConfigError
 
 __all__ = ["load_config", "parse_config"]
 
-_TOP_KEYS = ["name", "robot", "controller", "funnel", "reference", "disturbances", "simulation", "output"]
+_TOP_KEYS = ["name", "robot", "controller", "funnel", "reference", "disturbances", "obstacles", "simulation", "output"]
 
 
 def parse_config(data: object, base: Path, name: str, source: Path | None = None) -> ExperimentConfig:
@@ -54,6 +55,12 @@ def parse_config(data: object, base: Path, name: str, source: Path | None = None
     if not isinstance(entries, list):
         raise ConfigError(f"disturbances: expected a list of disturbances, got {show(entries)}")
     disturbances = tuple(parse_disturbance(d, f"disturbances[{i}]") for i, d in enumerate(entries))
+    obstacles = top.raw("obstacles", []) or []
+    if not isinstance(obstacles, list):
+        raise ConfigError(f"obstacles: expected a list of obstacles, got {show(obstacles)}")
+    parsed = tuple(parse_obstacle(o, i) for i, o in enumerate(obstacles))
+    if len({o.name for o in parsed}) != len(parsed):
+        raise ConfigError(f"obstacles: names must differ, got {[o.name for o in parsed]}")
     simulation = parse_simulation(top.raw("simulation"))
     output = parse_dataclass(OutputConfig, top.raw("output"), "output")
     experiment_name = top.take("name", str, name)
@@ -67,6 +74,7 @@ def parse_config(data: object, base: Path, name: str, source: Path | None = None
         orientation_rho_inf=orientation_rho_inf,
         reference=reference,
         disturbances=disturbances,
+        obstacles=parsed,
         simulation=simulation,
         output=output,
     )

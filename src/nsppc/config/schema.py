@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from nsppc.control.funnel import FunnelSpec
+from nsppc.sim.obstacles import Obstacle
 
 __all__ = [
     "ControllerConfig",
@@ -194,6 +195,7 @@ class ExperimentConfig:
         orientation_rho_inf: ρ∞ of the pose task's orientation rows [rad].
         reference: The reference section.
         disturbances: The disturbances.
+        obstacles: Fixed obstacles the arm's body can touch (``simulation.engine: mujoco`` only).
         simulation: The simulation section.
         output: The output section.
     """
@@ -206,5 +208,6 @@ class ExperimentConfig:
     orientation_rho_inf: float
     reference: ReferenceConfig
     disturbances: tuple[DisturbanceConfig, ...] = ()
+    obstacles: tuple[Obstacle, ...] = ()
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     output: OutputConfig = field(default_factory=OutputConfig)

@@ -16,15 +16,17 @@ from nsppc.config.values import Section, choice, convert, count, parse_dataclass
 from nsppc.control.funnel import FunnelSpec
 from nsppc.control.protocol import controller_type, controller_types
 from nsppc.control.reference import PROFILES
-from nsppc.errors import ConfigError
+from nsppc.errors import ConfigError, SimulationError
 from nsppc.model.robot import TASKS
 from nsppc.sim.engines import ENGINES
+from nsppc.sim.obstacles import SHAPES, SIZES, Obstacle, check_obstacles
 from nsppc.sim.simulator import INTEGRATORS
 
 __all__ = [
     "parse_controller",
     "parse_disturbance",
     "parse_funnel",
+    "parse_obstacle",
     "parse_reference",
     "parse_robot",
     "parse_simulation",
@@ -203,6 +205,28 @@ def parse_disturbance(data: object, path: str) -> DisturbanceConfig:
         )
     s.finish(_DISTURBANCE_KEYS[kind])
     return config
+
+
+def parse_obstacle(data: object, index: int) -> Obstacle:
+    """Entry ``index`` of ``obstacles`` (named ``obstacle<index>`` unless it has a ``name``).
+
+    Raises:
+        ConfigError: An unknown shape, a missing size or position, or values that do not fit the shape.
+    """
+    path = f"obstacles[{index}]"
+    s = Section(data, path)
+    shape = choice(s, "shape", SHAPES, "box")
+    size, position = vector(s, "size"), vector(s, "position")
+    if size is None or position is None:
+        raise ConfigError(f"{path}: 'size' ({', '.join(SIZES[shape])}) [m] and 'position' [m] are required")
+    rpy = vector(s, "rpy") or (0.0, 0.0, 0.0)
+    obstacle = Obstacle(shape, size, position, rpy, s.take("name", str, f"obstacle{index}"))
+    s.finish(["shape", "size", "position", "rpy", "name"])
+    try:
+        (checked,) = check_obstacles([obstacle])
+    except SimulationError as error:
+        raise ConfigError(f"{path}: {error}") from None
+    return checked
 
 
 def parse_simulation(data: object) -> SimulationConfig:

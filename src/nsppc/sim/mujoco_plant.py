@@ -124,6 +124,22 @@ class MujocoPhysics:
         bound = self._disturbances
         return self._accelerate(q, v, tau - bound.joint_torque(t) if bound.active else tau, t).copy()
 
+    def contact_forces(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float) -> FloatArray:
+        """The normal contact force on each MuJoCo body at a stage ``(q, v, t)`` under ``tau`` [N], ``(nbody,)``.
+
+        The stage is evaluated as the physics evaluates it (the force at the start of a period when ``(q, v, t)``
+        is a logged row); each contact's normal force (``mj_contactForce``) goes to the body of its non-world geom.
+        """
+        self.acceleration(q, v, tau, t)
+        m, d = self.mj_model, self.mj_data
+        forces, frame = np.zeros(m.nbody), np.empty(6)
+        for index in range(d.ncon):
+            contact = d.contact[index]
+            mujoco.mj_contactForce(m, d, index, frame)
+            first, second = (int(m.geom_bodyid[g]) for g in contact.geom)
+            forces[second if first == 0 else first] += abs(frame[0])
+        return forces
+
     def _torques(self, tau: FloatArray, tau_net: FloatArray | None, t: float) -> tuple[FloatArray, ...]:
         """The net torques at the start, middle and end of a step from ``t`` [N m] (one array while steady)."""
         bound = self._disturbances
