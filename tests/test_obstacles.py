@@ -15,6 +15,7 @@ from nsppc.errors import ConfigError, SimulationError
 from nsppc.experiment import build_scenario, run_scenario
 from nsppc.sim.contacts import ContactRecord, contact_json, contact_record
 from nsppc.sim.obstacles import Obstacle, check_obstacles
+from nsppc.sim.simlog import SimLog
 
 
 def config_with(obstacles: Any, engine: str = "mujoco") -> Any:
@@ -75,3 +76,38 @@ def test_the_pushed_elbow_meets_the_box_and_the_hand_stays_in_its_funnel() -> No
     assert summary["steps_in_contact"] == int(touching.sum()) > 1000
     free = dataclasses.replace(config, obstacles=())
     assert contact_json(build_scenario(free).simulator, result.log) == {}
+
+
+class FakeNode:
+    """A meshcat node that records what it is given."""
+
+    def __init__(self, scene: dict[str, Any], path: str) -> None:
+        self.scene, self.path = scene, path
+
+    def __getitem__(self, name: str) -> FakeNode:
+        return FakeNode(self.scene, f"{self.path}/{name}")
+
+    def set_object(self, geometry: Any, material: Any = None) -> None:
+        self.scene.setdefault(self.path, {})["object"] = type(geometry).__name__
+
+    def set_transform(self, matrix: Any) -> None:
+        self.scene.setdefault(self.path, {})["transform"] = np.asarray(matrix)
+
+
+def test_the_replay_draws_each_obstacle_at_its_pose(panda: Any) -> None:
+    from nsppc.viz.scene import SceneBuilder, frames_at
+
+    q = np.tile(panda.neutral(), (3, 1))
+    log = SimLog(np.arange(3.0), q, q * 0, q * 0, q * 0, q * 0, np.zeros((3, 3)), np.zeros(3, dtype=bool))
+    scene: dict[str, Any] = {}
+    builder = SceneBuilder(FakeNode(scene, ""), panda, log, frames_at(log, 30.0))
+    builder.obstacles(check_obstacles([
+        Obstacle("box", [0.1, 0.2, 0.3], [0.5, 0.0, 0.2], [0.0, 0.0, np.pi / 2], "wall"),
+        Obstacle("capsule", [0.05, 0.4], [0.0, 0.5, 0.3], name="post"),
+    ]))  # fmt: skip
+    wall = scene["/nsppc/obstacles/wall"]
+    assert wall["object"] == "Box"
+    assert np.allclose(wall["transform"][:3, 3], [0.5, 0.0, 0.2])
+    assert np.allclose(wall["transform"][:3, 0], [0.0, 1.0, 0.0])
+    assert scene["/nsppc/obstacles/post/body"]["object"] == "Cylinder"
+    assert np.allclose(scene["/nsppc/obstacles/post/top"]["transform"][:3, 3], [0.0, 0.0, 0.2])

@@ -117,6 +117,7 @@ def write_outputs(
                     fps=fps,
                     title=title,
                     server=server,
+                    obstacles=scenario.simulator.obstacles,
                 )
             )
             timings["replay"] = time.perf_counter() - began

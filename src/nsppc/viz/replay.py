@@ -4,7 +4,7 @@
 with the robot's motion over the whole run as an animation (the viewer's "Animations" panel plays, pauses and
 scrubs it, at real time), the set points as spheres, the end-effector trail as a line, and an arrow at the point
 of application of each :class:`~nsppc.sim.disturbances.PointForce` while it acts, its length proportional to the
-force. The page title gives each force's peak magnitude and the arrows' scale.
+force; fixed obstacles as grey solids. The page title gives each force's peak magnitude and the arrows' scale.
 
 >>> log = Simulator(robot, dt=1e-3, disturbances=[push]).run(controller, q0, v0, 10.0)   # doctest: +SKIP
 >>> export_html(robot, log, "run.html", setpoints=targets, forces=[push], fps=30)      # doctest: +SKIP
@@ -32,6 +32,7 @@ from nsppc.atomic import atomic_open
 from nsppc.errors import list_choices
 from nsppc.model.robot import Robot
 from nsppc.sim.disturbances import PointForce
+from nsppc.sim.obstacles import Obstacle
 from nsppc.sim.simlog import SimLog
 from nsppc.viz.errors import ReplayError
 from nsppc.viz.html_page import synchronous_commands, with_title
@@ -95,10 +96,12 @@ def replay_page(
     title: str | None,
     draw_robot: bool = True,
     server: LoopbackServer | None = None,
+    obstacles: Sequence[Obstacle] = (),
 ) -> str:
     """The replay's HTML (see :func:`export_html`); ``draw_robot=False`` leaves the robot out (for tests).
 
     ``server``: a launched meshcat server to draw through (its owner stops it); default: one for this call.
+    ``obstacles``: fixed obstacles to draw.
     """
     rate = _check(robot, log, forces, fps)
     frames = frames_at(log, rate)
@@ -113,6 +116,7 @@ def replay_page(
         builder.trail()
         builder.setpoints(marks)
         captions.extend(builder.forces(forces))
+        builder.obstacles(obstacles)
         builder.stage(marks)
         builder.play()
 
@@ -131,6 +135,7 @@ def export_html(
     fps: float = 30.0,
     title: str | None = None,
     server: LoopbackServer | None = None,
+    obstacles: Sequence[Obstacle] = (),
 ) -> Path:
     """Write one self-contained HTML file that replays a run in a browser, offline.
 
@@ -138,8 +143,8 @@ def export_html(
     meshes; spheres at the joints if it has none) moving as logged, at real time, through meshcat's animation
     player (open the controls, "Animations": play, pause, scrub); the set points as green spheres; the
     end-effector trail as a line; and for each point force a red arrow whose tip is the point of application,
-    shown while the force acts, its length proportional to the force at that time. The page title names the
-    run, each force's peak magnitude and the arrows' scale [m/N]. It loads no file and no URL.
+    shown while the force acts, its length proportional to the force at that time; obstacles as grey solids. The
+    page title names the run, each force's peak magnitude and the arrows' scale [m/N]. It loads no file and no URL.
 
     Args:
         robot: The robot of the run (its model must match the log's ``q``).
@@ -155,6 +160,7 @@ def export_html(
             magnitudes are appended to it.
         server: A meshcat server launched ahead (:meth:`LoopbackServer.launch`, so that its start overlaps other
             work), used for this one export and stopped by the caller; default: one started and stopped here.
+        obstacles: Fixed obstacles to draw (grey solids at their world pose), usually the simulator's.
 
     Returns:
         The path written.
@@ -165,7 +171,7 @@ def export_html(
             stopped in every case, unless it is the caller's).
         OSError: The file cannot be written.
     """
-    page = replay_page(robot, log, setpoints, forces, fps, title, server=server)
+    page = replay_page(robot, log, setpoints, forces, fps, title, server=server, obstacles=obstacles)
     target = Path(path)
     with atomic_open(target, "w") as file:
         file.write(page)

@@ -1,7 +1,7 @@
-"""The replay's meshcat scene: the robot's motion, set points, trail, force arrows, floor grid and camera.
+"""The replay's meshcat scene: the robot's motion, set points, trail, force arrows, obstacles, floor grid, camera.
 
 The robot's motion is an animation; the set points are spheres, the end-effector trail a line, each point force
-an arrow while it acts.
+an arrow while it acts, each obstacle a grey solid.
 :class:`SceneBuilder` sends the scene of one log, decimated to the animation's frame rate (:func:`frames_at`),
 to a :class:`meshcat.Visualizer`; :mod:`nsppc.viz.replay` turns it into a page. The forward kinematics of the
 frames shown is computed once, on a ``Data`` of its own (never the robot's).
@@ -22,6 +22,7 @@ from meshcat.animation import Animation
 
 from nsppc.model.robot import Robot
 from nsppc.sim.disturbances import PointForce
+from nsppc.sim.obstacles import Obstacle
 from nsppc.sim.simlog import SimLog
 from nsppc.viz.errors import ReplayError
 
@@ -45,6 +46,7 @@ _COLOR_ARROW = 0xD62728
 _COLOR_SETPOINT = 0x2CA02C
 _COLOR_TRAIL = 0xE377C2
 _COLOR_SKELETON = 0x4C72B0
+_COLOR_OBSTACLE = 0x8C8C8C
 
 
 @dataclass(frozen=True)
@@ -245,6 +247,26 @@ class SceneBuilder:
                         node.set_property("scale", "vector3", stretch)
         captions.append(f"arrows {scale:.3g} m/N")
         return captions
+
+    def obstacles(self, obstacles: Sequence[Obstacle]) -> None:
+        """Each fixed obstacle (:mod:`nsppc.sim.obstacles`) as a grey solid at its world pose."""
+        material = mg.MeshLambertMaterial(color=_COLOR_OBSTACLE, opacity=0.6, transparent=True)
+        for obstacle in obstacles:
+            pose = np.eye(4)
+            pose[:3, :3], pose[:3, 3] = obstacle.rotation(), np.asarray(obstacle.position, dtype=float)
+            node = self.vis[f"{_ROOT}/obstacles/{obstacle.name}"]
+            node.set_transform(pose)
+            size = [float(s) for s in obstacle.size]
+            if obstacle.shape == "box":
+                node.set_object(mg.Box(size), material)
+            elif obstacle.shape == "sphere":
+                node.set_object(mg.Sphere(size[0]), material)
+            else:  # a capsule along its z axis: meshcat's cylinder is along y, with a sphere at each end
+                node["body"].set_object(mg.Cylinder(size[1], size[0]), material)
+                node["body"].set_transform(mtf.rotation_matrix(math.pi / 2, [1.0, 0.0, 0.0]))
+                for end, z in (("top", 0.5 * size[1]), ("bottom", -0.5 * size[1])):
+                    node[end].set_object(mg.Sphere(size[0]), material)
+                    node[end].set_transform(mtf.translation_matrix([0.0, 0.0, z]))
 
     def stage(self, extra: FloatArray) -> None:
         """Frame the whole motion with the camera, over a floor grid sized to it.
