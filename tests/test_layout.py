@@ -14,13 +14,8 @@ SOURCE = ROOT / "src"
 PACKAGE = SOURCE / "nsppc"
 MAX_LINES = 400
 
-#: Modules still over MAX_LINES: being split in issue 14 (by their owners). Nothing else may grow past it.
-TOO_LONG_FOR_NOW: frozenset[str] = frozenset(
-    {
-        "nsppc/viz/replay.py",
-        "nsppc/metrics.py",
-    }
-)
+#: Modules allowed over MAX_LINES while they are split (none since issue 14). Nothing else may grow past it.
+TOO_LONG_FOR_NOW: frozenset[str] = frozenset()
 
 #: Sub-packages that may import Pinocchio (or example-robot-data, which loads Pinocchio models).
 PINOCCHIO_PACKAGES: tuple[str, ...] = ("nsppc/model/", "nsppc/sim/", "nsppc/viz/")

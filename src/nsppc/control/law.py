@@ -29,17 +29,16 @@ from typing import Any
 
 import numpy as np
 
+from nsppc.control.factors import inverse_inertia_factors
 from nsppc.control.frame import frame_kernel
 from nsppc.control.funnel import bounds_kernel, rho_kernel, transform_kernel
 from nsppc.control.linalg import (
-    cholesky,
     cholesky_solve,
+    copy_into,
     kernel,
     mat_t_vec,
     mat_vec,
-    spd_inverse,
     sym_vec,
-    symmetric_eig,
     warm_smallest_singular_value,
 )
 from nsppc.control.nullspace import damping_kernel, null_basis
@@ -120,67 +119,20 @@ def residual_velocity(gains: Any, w: Any) -> None:
 def decomposition(gains: Any, model: Any, state: Any, v: FloatArray, w: Any) -> tuple[float, float]:
     """Step 4, §2 and §12: the basis ``Z``, ``σ_min(J)``, the damping ``μ²`` (§8) and the factors that replace ``M⁻¹``.
 
-    ``J_eᵀ = Q₁ R``; ``Z`` spans ``ker J_e``, aligned to the previous basis (``state.Zt``). From ``M = L Lᵀ``:
-    ``Y₁ = M⁻¹Q₁``, ``Y = M⁻¹J_eᵀ = Y₁R``, ``S = Q₁ᵀM⁻¹Q₁``, ``A = J M⁻¹Jᵀ = RᵀSR`` and ``G = J Jᵀ = RᵀR``
-    (``+ μ²``), ``Mx = (A + μ² ‖M⁻¹‖₂ I)⁻¹`` (eq. 9), ``J#ᵀ = Mx Yᵀ`` (``J# = M⁻¹ Jᵀ Mx``), ``Ṁ = C + Cᵀ``,
-    ``M q̇`` and ``C q̇ + g``. Matrices of m rows of width n are kept as rows (``Y1t`` is ``Y₁ᵀ``).
+    ``J_eᵀ = Q₁ R``; ``Z`` spans ``ker J_e``, aligned to the previous basis (``state.Zt``). The factors of
+    :mod:`nsppc.control.factors` give ``Mx = (J M⁻¹ Jᵀ + μ² ‖M⁻¹‖₂ I)⁻¹`` (eq. 9) and ``J#ᵀ = Mx J M⁻¹``;
+    then ``Ṁ = C + Cᵀ``, ``M q̇`` and ``C q̇ + g``.
 
     Returns:
         ``σ_min(J)`` and ``μ²``.
     """
     M, C_T, g = model.M, model.C_T, model.g
-    n, m = v.shape[0], w.e.shape[0]
-    Q1t, R, Y1t, Yt, S, A, G = w.Q1t, w.R, w.Y1t, w.Yt, w.S, w.A, w.G
-    null_basis(w.J_e, state.Zt, state.follow, w.U, R, Q1t, w.basis_rows, w.basis_small)
+    n, R = v.shape[0], w.R
+    null_basis(w.J_e, state.Zt, state.follow, w.U, R, w.Q1t, w.basis_rows, w.basis_small)
     state.follow = True
     sigma_min = warm_smallest_singular_value(R, w.sigma_work, state.V_sigma)
     mu2 = damping_kernel(sigma_min, gains.threshold, gains.max_damping)
-    L = w.L
-    cholesky(M, L)
-    for a in range(m):
-        cholesky_solve(L, Q1t[a], Y1t[a])  # Y₁ = M⁻¹ Q₁
-    for a in range(m):
-        for i in range(n):
-            Yt[a, i] = 0.0
-        for b in range(a + 1):  # Y = Y₁ R, R upper triangular
-            rba = R[b, a]
-            for i in range(n):
-                Yt[a, i] += rba * Y1t[b, i]
-    for a in range(m):
-        for b in range(a + 1):
-            s = 0.0
-            for i in range(n):
-                s += Y1t[a, i] * Q1t[b, i]
-            S[a, b] = s
-            S[b, a] = s
-    for a in range(m):
-        for b in range(a + 1):
-            sa, sg = 0.0, 0.0
-            for c in range(b + 1):  # (RᵀR)_ab
-                sg += R[c, a] * R[c, b]
-            for c in range(a + 1):  # (RᵀSR)_ab = Σ_cd R_ca S_cd R_db
-                for d in range(b + 1):
-                    sa += R[c, a] * S[c, d] * R[d, b]
-            A[a, b], A[b, a], G[a, b], G[b, a] = sa, sa, sg, sg
-    if mu2 > 0.0:
-        eig_values = w.eig_values
-        symmetric_eig(M, eig_values, w.eig_vectors, w.eig_work)  # ‖M⁻¹‖₂ = 1/λ_min(M): μ in Jacobian units
-        smallest = np.min(eig_values)
-        for a in range(m):
-            A[a, a] += mu2 / smallest
-            G[a, a] += mu2
-    cholesky(A, w.L_A)
-    cholesky(S, w.L_S)
-    cholesky(G, w.L_G)
-    Mx, J_sharp_t = w.Mx, w.J_sharp_t
-    spd_inverse(w.L_A, Mx, w.column)  # Mx = (J M⁻¹ Jᵀ)⁻¹, eq. (9)
-    for a in range(m):
-        for i in range(n):
-            J_sharp_t[a, i] = 0.0
-        for b in range(m):  # J#ᵀ = Mx Yᵀ
-            mab = Mx[a, b]
-            for i in range(n):
-                J_sharp_t[a, i] += mab * Yt[b, i]
+    inverse_inertia_factors(M, mu2, w)  # Y₁, Y, S, Mx, J#ᵀ and the factors of S and G (§12)
     Mdot, nle = w.Mdot, w.nle
     for i in range(n):
         s = g[i]
@@ -371,13 +323,6 @@ def diagnose(
     out.segment[0], out.widenings[0] = state.segment, state.widenings
     out.saturated[0] = 1.0 if saturated else 0.0
     return V
-
-
-@kernel
-def copy_into(source: FloatArray, target: FloatArray) -> None:
-    """``target[:] = source`` (one vector into another of the same length)."""
-    for i in range(source.shape[0]):
-        target[i] = source[i]
 
 
 @kernel

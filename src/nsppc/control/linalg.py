@@ -60,6 +60,13 @@ def sym_vec(A: FloatArray, x: FloatArray, out: FloatArray) -> None:
         out[i] = s
 
 
+@kernel
+def copy_into(source: FloatArray, target: FloatArray) -> None:
+    """``target[:] = source`` (one vector into another of the same length)."""
+    for i in range(source.shape[0]):
+        target[i] = source[i]
+
+
 #: Off-diagonal size, relative to the diagonal, below which a Jacobi rotation is skipped.
 _JACOBI_TOLERANCE = 1e-15
 _JACOBI_SWEEPS = 60
