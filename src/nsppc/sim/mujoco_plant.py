@@ -26,6 +26,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from nsppc.control.linalg import kernel
 from nsppc.model.robot import Robot
 from nsppc.sim.disturbances import BoundDisturbances
 from nsppc.sim.integrators import Period, _euler_step, _rk4_combine, _rk4_stage, _rk4_start
@@ -36,6 +37,31 @@ __all__ = ["MujocoPhysics"]
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 _Acceleration = Callable[[FloatArray, FloatArray, FloatArray, float], FloatArray]
+
+
+@kernel
+def _add_com_wrench(
+    origin: FloatArray, rotation: FloatArray, com: FloatArray, spec: FloatArray, scale: float, out: FloatArray
+) -> None:
+    """Add a world force and torque at a point of a body to the body's ``xfrc_applied`` row ``out`` (6,).
+
+    ``spec`` (3, 3) holds the rows ``p`` (the point in the body's frame [m]), ``F`` [N] and ``N`` [N m] (world);
+    ``origin``, ``rotation`` (9, row-major) and ``com`` are the body's world placement and centre of mass [m].
+    ``out`` gains ``s F`` and ``s N + (p_w − com) × s F``, with ``p_w = origin + rotation · p``.
+    """
+    point, force, torque = spec[0], spec[1], spec[2]
+    arm = np.empty(3)
+    for a in range(3):
+        arm[a] = origin[a] - com[a]
+        for b in range(3):
+            arm[a] += rotation[3 * a + b] * point[b]
+    f0, f1, f2 = scale * force[0], scale * force[1], scale * force[2]
+    out[0] += f0
+    out[1] += f1
+    out[2] += f2
+    out[3] += scale * torque[0] + arm[1] * f2 - arm[2] * f1
+    out[4] += scale * torque[1] + arm[2] * f0 - arm[0] * f2
+    out[5] += scale * torque[2] + arm[0] * f1 - arm[1] * f0
 
 
 class MujocoPhysics:
@@ -93,8 +119,13 @@ class MujocoPhysics:
         m, d = self.mj_model, self.mj_data
         position, velocity, actuation = mujoco.mj_fwdPosition, mujoco.mj_fwdVelocity, mujoco.mj_fwdActuation
         acceleration, constraint = mujoco.mj_fwdAcceleration, mujoco.mj_fwdConstraint
-        forces = [(self._bodies[f.joint], f) for f in self._disturbances.forces if f.joint > 0]
+        forces = [
+            (self._bodies[f.joint], f.window, np.array([f.point, f.force, f.torque], dtype=float))
+            for f in self._disturbances.forces
+            if f.joint > 0
+        ]
         qpos, qvel, applied, wrench, qacc = d.qpos, d.qvel, d.qfrc_applied, d.xfrc_applied, d.qacc
+        xpos, xmat, xipos = d.xpos, d.xmat, d.xipos
 
         def accelerate(q: FloatArray, v: FloatArray, tau: FloatArray, t: float) -> FloatArray:
             qpos[:] = q
@@ -103,14 +134,10 @@ class MujocoPhysics:
             position(m, d)
             if forces:
                 wrench[:] = 0.0
-                for body, force in forces:
-                    scale = force.window.scale(t)
-                    if scale == 0.0:
-                        continue
-                    world = d.xpos[body] + d.xmat[body].reshape(3, 3) @ force.point
-                    linear = scale * force.force
-                    wrench[body, :3] += linear
-                    wrench[body, 3:] += scale * force.torque + np.cross(world - d.xipos[body], linear)
+                for body, window, spec in forces:
+                    scale = window.scale(t)
+                    if scale != 0.0:
+                        _add_com_wrench(xpos[body], xmat[body], xipos[body], spec, scale, wrench[body])
             velocity(m, d)
             actuation(m, d)
             acceleration(m, d)
