@@ -69,6 +69,15 @@ def test_the_rows_of_a_grid_are_those_of_the_configs_run_one_by_one(tmp_path: Pa
     assert (tmp_path / "out" / "report.md").is_file() and (tmp_path / "out" / "figures" / "pareto.png").is_file()
 
 
+def test_a_run_that_raises_is_a_row_with_its_message(tmp_path: Path, scheduler: str) -> None:
+    file = write_sweep(tmp_path, grid={"robot.q_guess": [[0.5, 1.3, 1.3], [0.5, 1.3]]})  # 2 values for 3 joints
+    rows = run_sweep(file, tmp_path / "out", scheduler=scheduler).rows
+    assert [row["status"] for row in rows] == ["ok", "error"]
+    assert rows[1]["message"] == "ConfigError: robot.q_guess: expected 3 values for planar3, got 2"
+    assert rows[1]["robot.q_guess"] == "[0.5, 1.3]" and rows[1]["peak_hold_error"] is None
+    assert "| error |" in (tmp_path / "out" / "report.md").read_text()
+
+
 class Interrupt(KeyboardInterrupt):
     """The test's Ctrl-C, raised after the first row is stored."""
 

@@ -11,7 +11,7 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
-from conftest import PLANAR_CONFIG
+from conftest import PLANAR_CONFIG, ROOT
 from nsppc.cli import main
 from nsppc.errors import ConfigError
 from nsppc.sweep import SweepSpecError, load_spec, prepare
@@ -154,3 +154,10 @@ def test_pareto_front_and_best_settings() -> None:
     ]
     best = best_settings(rows)
     assert best["peak_hold_error"]["id"] == "b" and best["max_torque"]["id"] == "c"
+
+
+@pytest.mark.parametrize("file", sorted((ROOT / "configs" / "sweeps").glob("*.yaml")), ids=lambda p: p.stem)
+def test_the_shipped_sweep_files_expand(file: Path) -> None:
+    spec, experiments = prepare(file)
+    assert experiments and len({e.id for e in experiments}) == len(experiments)
+    assert all(set(e.values) == set(spec.keys) for e in experiments)

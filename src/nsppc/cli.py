@@ -102,8 +102,14 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
+    import signal
+
     from nsppc.sweep import SweepSpecError, run_sweep
 
+    def stop(signum: int, frame: object) -> None:  # a batch system's SIGTERM stops the sweep as Ctrl-C does
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, stop)
     try:
         run_sweep(
             args.spec,

@@ -131,7 +131,7 @@ def run_sweep(
         progress.update(0, final=True)
     table.flush()
     ids = {e.id for e in experiments}
-    rows = tuple(row for row in table.rows if row["id"] in ids)
+    rows = tuple(row for row in table.table().to_pylist() if row["id"] in ids)  # every column, as stored
     from nsppc.sweep.report import write_report
 
     files = [table.path, *write_report(spec, rows, out)]
