@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -111,3 +112,13 @@ def test_the_replay_draws_each_obstacle_at_its_pose(panda: Any) -> None:
     assert np.allclose(wall["transform"][:3, 0], [0.0, 1.0, 0.0])
     assert scene["/nsppc/obstacles/post/body"]["object"] == "Cylinder"
     assert np.allclose(scene["/nsppc/obstacles/post/top"]["transform"][:3, 3], [0.0, 0.0, 0.2])
+
+
+def test_the_contact_figure_is_written(tmp_path: Path) -> None:
+    from nsppc.viz.contact_plot import plot_contact
+
+    record = ContactRecord(np.linspace(0.0, 1.0, 50), ("link3",), np.linspace(0.0, 10.0, 50)[:, None])
+    path = plot_contact(record, None, tmp_path / "contact.png", "test")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    empty = ContactRecord(np.linspace(0.0, 1.0, 5), (), np.zeros((5, 0)))
+    assert plot_contact(empty, None, tmp_path / "none.png").stat().st_size > 0

@@ -50,6 +50,19 @@ class _Saver(threading.Thread):
             raise self.error
 
 
+def _contact_figure(scenario: Scenario, log: SimLog, out_dir: Path, title: str) -> list[Path]:
+    """``contact.png`` when the simulator has obstacles (:mod:`nsppc.viz.contact_plot`), else nothing."""
+    if not scenario.simulator.obstacles:
+        return []
+    from nsppc.sim.contacts import contact_record
+    from nsppc.viz.contact_plot import plot_contact
+
+    record = contact_record(scenario.simulator, log)
+    assert record is not None
+    head = f"{title}: " if title else ""
+    return [plot_contact(record, scenario.plan, out_dir / "contact.png", f"{head}contact with the obstacles")]
+
+
 def write_outputs(
     scenario: Scenario,
     out_dir: Path,
@@ -68,7 +81,7 @@ def write_outputs(
         out_dir: The output folder (created).
         log: The run's log.
         errors: Its task errors ``(K, m)`` (:func:`nsppc.metrics_series.task_errors`) [m, rad].
-        plots: Write the figures (:func:`nsppc.viz.plots.plot_run`).
+        plots: Write the figures (:func:`nsppc.viz.plots.plot_run`, and ``contact.png`` with obstacles).
         html: Write ``replay.html`` (:func:`nsppc.viz.replay.export_html`).
         fps: Frame rate of the replay [1/s].
         title: Title of the figures and the replay.
@@ -99,6 +112,7 @@ def write_outputs(
             from nsppc.viz.plots import plot_run
 
             files += plot_run(scenario.robot, scenario.plan, log, scenario.funnel, out_dir, title=title, errors=errors)
+            files += _contact_figure(scenario, log, out_dir, title)
             timings["plots"] = time.perf_counter() - began
         if server is not None:
             began = time.perf_counter()
