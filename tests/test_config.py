@@ -141,3 +141,19 @@ def test_configs_are_frozen() -> None:
     config = parse(BASE)
     with pytest.raises(AttributeError):
         config.name = "other"  # type: ignore[attr-defined]
+
+
+def test_yaml_1_2_numbers_and_duplicate_keys(tmp_path: Path) -> None:
+    text = "simulation:\n  dt: 1e-3\n  physics_dt: 5e-4\n" + yaml.safe_dump(BASE)
+    good = tmp_path / "good.yaml"
+    good.write_text(text)
+    config = load_config(good)
+    assert config.simulation.dt == 0.001 and config.simulation.physics_dt == 0.0005
+    twice = tmp_path / "twice.yaml"
+    twice.write_text(text.replace("  dt: 1e-3\n", "  dt: 1e-3\n  dt: 2e-3\n"))
+    with pytest.raises(ConfigError, match=r"twice.yaml: duplicate key 'dt' at line 3 \(first at line 2\)"):
+        load_config(twice)
+    top = tmp_path / "top.yaml"
+    top.write_text(text + "name: a\nname: b\n")
+    with pytest.raises(ConfigError, match=r"top.yaml: duplicate key 'name'"):
+        load_config(top)

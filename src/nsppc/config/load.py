@@ -1,14 +1,19 @@
 """Loading an experiment file: the one path from YAML to a validated :class:`ExperimentConfig`.
 
-:func:`load_config` reads the file with YAML's safe loader (tags that would construct Python objects are
-refused) and hands the mapping to :func:`parse_config`, which parses every section and checks the top-level keys.
+:func:`load_config` reads the file as YAML 1.2 with ruamel.yaml's safe loader (tags that would construct Python
+objects are refused; ``1e-3`` is a number; a key given twice in one mapping is an error) and hands the mapping to
+:func:`parse_config`, which parses every section and checks the top-level keys.
 """
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
+from typing import Any
 
-import yaml
+from ruamel.yaml import YAML
+from ruamel.yaml.constructor import DuplicateKeyError
+from ruamel.yaml.error import MarkedYAMLError, YAMLError
 
 from nsppc.config.schema import ExperimentConfig, OutputConfig
 from nsppc.config.sections import (
@@ -23,7 +28,7 @@ from nsppc.config.sections import (
 from nsppc.config.values import Section, parse_dataclass, show
 from nsppc.errors import ConfigError
 
-__all__ = ["load_config", "parse_config"]
+__all__ = ["load_config", "parse_config", "read_yaml"]
 
 _TOP_KEYS = ["name", "robot", "controller", "funnel", "reference", "disturbances", "obstacles", "simulation", "output"]
 
@@ -80,12 +85,49 @@ def parse_config(data: object, base: Path, name: str, source: Path | None = None
     )
 
 
+def read_yaml(text: str, file: Path) -> Any:
+    """Parse YAML 1.2 text safely into plain Python values (dicts, lists, str, int, float, bool, None).
+
+    Args:
+        text: The YAML document.
+        file: The file it came from, named in the error messages.
+
+    Raises:
+        ConfigError: Invalid YAML, a tag that would build a Python object, or a key given twice in one mapping
+            (naming the key, the file and both lines).
+    """
+    try:
+        return YAML(typ="safe", pure=True).load(text)
+    except DuplicateKeyError as error:
+        found = re.search(r'duplicate key "(.*?)"', str(error.problem))
+        key = found.group(1) if found else "?"
+        first = _first_line(text, error, key)
+        line = f"line {error.problem_mark.line + 1}" if error.problem_mark is not None else "a later line"
+        raise ConfigError(f"{file}: duplicate key {key!r} at {line}{first}; give each key once") from None
+    except YAMLError as error:
+        mark = error.problem_mark if isinstance(error, MarkedYAMLError) else None
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+        raise ConfigError(f"{file}: invalid YAML{where}: {problem}") from None
+
+
+def _first_line(text: str, error: DuplicateKeyError, key: str) -> str:
+    """``" (first at line n)"``: the first line after the mapping's start that gives ``key``, or ``""``."""
+    start = error.context_mark.line if error.context_mark is not None else 0
+    end = error.problem_mark.line if error.problem_mark is not None else len(text)
+    pattern = re.compile(rf"^\s*(-\s+)?[\"']?{re.escape(key)}[\"']?\s*:")
+    for number, line in enumerate(text.splitlines()[start:end], start=start + 1):
+        if pattern.match(line):
+            return f" (first at line {number})"
+    return ""
+
+
 def load_config(path: str | Path) -> ExperimentConfig:
     """Read and parse an experiment file.
 
     Raises:
-        ConfigError: Missing or unreadable file, invalid YAML (or a tag that would build an object), or any
-            problem of :func:`parse_config`.
+        ConfigError: Missing or unreadable file, a directory, invalid YAML (or a tag that would build an object, or
+            a duplicate key), or any problem of :func:`parse_config`.
     """
     file = Path(path)
     if not file.is_file():
@@ -94,11 +136,4 @@ def load_config(path: str | Path) -> ExperimentConfig:
         text = file.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as error:
         raise ConfigError(f"cannot read config file {file}: {error}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
-        raise ConfigError(f"{file}: invalid YAML{where}: {problem}") from None
-    return parse_config(data, file.parent, file.stem, file)
+    return parse_config(read_yaml(text, file), file.parent, file.stem, file)
