@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -79,7 +80,7 @@ def sweep(spec: Path, out: Path, workers: int) -> dict[str, Any]:
     assert all(row["status"] == "ok" for row in result.rows), [row["message"] for row in result.rows]
     steady = (stamps[-1] - stamps[0]) / (n - 1) * workers  # wall per task and worker [s]
     rss = max(float(row["worker_peak_rss_mb"]) for row in result.rows)
-    task = sum(float(row["task_wall_s"]) for row in result.rows) / n
+    task = statistics.median(float(row["task_wall_s"]) for row in result.rows)
     return {
         "label": f"sweep, {workers} worker{'s' if workers > 1 else ''}",
         "n": n,
@@ -105,7 +106,7 @@ def main() -> None:
         two = sweep(spec, folder / "w2", 2)
     print(
         "| how | runs | load before | wall [s] | rollouts/min (whole command) | rollouts/min (steady) | "
-        "s per task and worker (steady) | s inside the task (mean) | first row after [s] | peak RSS per worker [MB] |"
+        "s per task and worker (steady) | s inside the task (median) | first row after [s] | peak RSS per worker [MB] |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in (loop, one, two):

@@ -119,6 +119,23 @@ def test_the_cli_stops_on_a_bad_key_before_any_cluster_starts(
     assert not (tmp_path / "out").exists()
 
 
+def test_a_base_config_that_cannot_be_built_stops_the_cli_before_any_cluster_starts(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def no_cluster(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a cluster was started")
+
+    monkeypatch.setattr(sweep_runner, "dask_client", no_cluster)
+    file = write_sweep(tmp_path, grid={"controller.k1": [5, 10]})
+    base = yaml.safe_load((tmp_path / "base.yaml").read_text())
+    base["robot"]["q_guess"] = [0.5, 1.3]  # 2 values for 3 joints: only the built robot can tell
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    assert main(["sweep", str(file), "--out", str(tmp_path / "out")]) == 1
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("nsppc: error: experiment ")
+    assert lines[0].endswith("(ppc, controller.k1 = 5): robot.q_guess: expected 3 values for planar3, got 2")
+
+
 def test_the_table_keeps_rows_across_flushes_and_loads_them_back(tmp_path: Path) -> None:
     path = tmp_path / "results.parquet"
     schema = build_schema({"controller.k1": [5, 10], "disturbances[0].torque": [[1, 2, 3]]})

@@ -2,7 +2,8 @@
 
 Order of work, so that a mistake costs seconds and not a study: read and check the sweep file, expand and parse
 every experiment (:mod:`nsppc.sweep.expand`), check the output folder (a table already there needs ``--resume``),
-and only then start or join a cluster and run the experiments whose ids are not yet in the table
+build the first experiment to run of each controller (robot, IK, controller, simulator), and only then start or
+join a cluster and run the experiments whose ids are not yet in the table
 (:mod:`nsppc.sweep.engine`). The report (:mod:`nsppc.sweep.report`) is written from the table at the end.
 """
 
@@ -62,6 +63,27 @@ def prepare(spec_path: str | Path) -> tuple[SweepSpec, list[Experiment]]:
     return spec, expand(spec)
 
 
+def _check_builds(experiments: list[Experiment]) -> None:
+    """Build the first experiment of each controller here, before the cluster starts.
+
+    A setting wrong for the whole sweep (an unreachable set point, a vector of the wrong length in the base
+    config) then stops it at once; one wrong only for some experiments is their rows' error.
+
+    Raises:
+        NsppcError: That experiment cannot be built; the message names its id and swept values.
+    """
+    from nsppc.experiment import build_scenario
+
+    firsts = {e.controller: e for e in reversed(experiments)}
+    for experiment in sorted(firsts.values(), key=lambda e: e.index):
+        try:
+            build_scenario(experiment.config)
+        except NsppcError as error:
+            text = "; ".join(line.strip() for line in str(error).splitlines() if line.strip())
+            where = ", ".join(f"{k} = {v}" for k, v in experiment.values.items()) or "the base config"
+            raise NsppcError(f"experiment {experiment.id} ({experiment.controller}, {where}): {text}") from None
+
+
 def _check_out(out: Path, resume: bool) -> Path:
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -114,6 +136,7 @@ def run_sweep(
     table = ResultTable(_check_out(out, resume), build_schema(_swept_values(spec)))
     done_before = table.load() if resume else set()
     todo = [e for e in experiments if e.id not in done_before]
+    _check_builds(todo)
     progress = SweepProgress(len(todo), len(experiments) - len(todo), stream)
     if todo:
         with dask_client(scheduler, workers) as client:
