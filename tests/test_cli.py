@@ -102,3 +102,15 @@ def test_config_errors_are_one_line(tmp_path: Path) -> None:
 def test_help(command: list[str]) -> None:
     result = nsppc(*command, "--help")
     assert result.returncode == 0 and "usage: nsppc" in result.stdout
+
+
+def test_bad_fps_and_directories_fail_before_the_run(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    for fps in (0, -30, 1e6):
+        result = nsppc("run", str(short_config(tmp_path, output__fps=fps)), "--out", str(out))
+        assert result.returncode == 1 and result.stderr.count("\n") == 1, result.stderr
+        assert result.stderr.startswith("nsppc: error: output: fps must be finite, > 0 and <= 240 [1/s]")
+        assert not out.exists()
+    result = nsppc("run", str(tmp_path), "--out", str(out))
+    assert result.returncode == 1 and result.stderr.count("\n") == 1 and "is a directory" in result.stderr
+    assert not out.exists()

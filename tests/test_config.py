@@ -88,6 +88,12 @@ def test_paper_config_has_the_paper_gains() -> None:
             r"disturbances\[0\].strat: unknown key",
         ),
         ("output.fps", "fast", r"output.fps: expected a number, got 'fast'"),
+        ("output.fps", 0, r"output: fps must be finite, > 0 and <= 240 \[1/s\], got 0"),
+        ("output.fps", -5.0, r"output: fps must be finite, > 0 .* got -5.0"),
+        ("output.fps", 1e6, r"output: fps must be .*<= 240 \[1/s\], got 1000000.0"),
+        ("robot.urdf", "urdf/planar3", r"robot.urdf: urdf/planar3 is a directory \(at .*\), expected a .urdf file"),
+        ("robot.x0", [0.4, float("inf")], r"robot.x0: not finite: \[0.4, inf\]"),
+        ("robot.gravity", [0, float("-inf"), 0], r"robot.gravity: not finite"),
     ],
 )
 def test_bad_values_name_the_key_path(path: str, value: object, message: str) -> None:
@@ -157,3 +163,19 @@ def test_yaml_1_2_numbers_and_duplicate_keys(tmp_path: Path) -> None:
     top.write_text(text + "name: a\nname: b\n")
     with pytest.raises(ConfigError, match=r"top.yaml: duplicate key 'name'"):
         load_config(top)
+
+
+def test_q0_not_finite_and_a_directory_as_config(tmp_path: Path) -> None:
+    data = with_changes("robot.q0", [0.5, float("inf"), 1.3])
+    del data["robot"]["x0"]
+    with pytest.raises(ConfigError, match=r"robot.q0: not finite: \[0.5, inf, 1.3\]"):
+        parse(data)
+    with pytest.raises(ConfigError, match=r"config file .* is a directory, expected a YAML file"):
+        load_config(tmp_path)
+
+
+def test_fps_above_the_control_rate_is_lowered_to_it() -> None:
+    data = with_changes("simulation.dt", 0.01)
+    data["output"] = {"fps": 240}
+    assert parse(data).output.fps == 100.0  # type: ignore[attr-defined]
+    assert parse(with_changes("output.fps", 60)).output.fps == 60.0  # type: ignore[attr-defined]

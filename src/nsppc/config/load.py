@@ -7,6 +7,7 @@ objects are refused; ``1e-3`` is a number; a key given twice in one mapping is a
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from pathlib import Path
 from typing import Any
@@ -42,6 +43,9 @@ def parse_config(data: object, base: Path, name: str, source: Path | None = None
         name: Default name of the experiment.
         source: The file it came from, for the record.
 
+    Returns:
+        The experiment; ``output.fps`` above the control rate ``1 / simulation.dt`` is lowered to it.
+
     Raises:
         ConfigError: Any problem, naming the key path.
     """
@@ -68,6 +72,8 @@ def parse_config(data: object, base: Path, name: str, source: Path | None = None
         raise ConfigError(f"obstacles: names must differ, got {[o.name for o in parsed]}")
     simulation = parse_simulation(top.raw("simulation"))
     output = parse_dataclass(OutputConfig, top.raw("output"), "output")
+    if output.fps > 1.0 / simulation.dt:  # a frame per logged step is all the log holds
+        output = dataclasses.replace(output, fps=1.0 / simulation.dt)
     experiment_name = top.take("name", str, name)
     top.finish(_TOP_KEYS)
     return ExperimentConfig(
@@ -130,6 +136,8 @@ def load_config(path: str | Path) -> ExperimentConfig:
             a duplicate key), or any problem of :func:`parse_config`.
     """
     file = Path(path)
+    if file.is_dir():
+        raise ConfigError(f"config file {file} is a directory, expected a YAML file (for example configs/*.yaml)")
     if not file.is_file():
         raise ConfigError(f"config file not found: {file}")
     try:

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from nsppc.control.funnel import FunnelSpec
+from nsppc.errors import ConfigError
 from nsppc.sim.obstacles import Obstacle
 
 __all__ = [
@@ -174,12 +175,26 @@ class OutputConfig:
     Attributes:
         plots: Write the PNG plots.
         html: Write ``replay.html``.
-        fps: Frame rate of the replay [1/s].
+        fps: Frame rate of the replay [1/s]: finite, > 0 and at most :data:`MAX_FPS`; a rate above the control
+            rate ``1 / simulation.dt`` is lowered to it (a frame per logged step is all the log holds).
+
+    Raises:
+        ConfigError: ``fps`` not finite, not > 0 or above :data:`MAX_FPS` (checked before any run).
     """
 
     plots: bool = True
     html: bool = True
     fps: float = 30.0
+
+    def __post_init__(self) -> None:
+        fps = self.fps
+        if not math.isfinite(fps) or fps <= 0 or fps > MAX_FPS:
+            raise ConfigError(f"fps must be finite, > 0 and <= {MAX_FPS:g} [1/s], got {fps!r}")
+
+
+#: Highest replay frame rate [1/s]: a browser draws at most about 60 to 240 frames a second, and each frame is
+#: stored in ``replay.html``.
+MAX_FPS = 240.0
 
 
 @dataclass(frozen=True)

@@ -37,8 +37,9 @@ def parse_robot(data: object, base: Path) -> RobotConfig:
     """The ``robot`` section; ``urdf`` is resolved against ``base`` and must exist.
 
     Raises:
-        ConfigError: Neither or both of ``urdf`` and ``example``, a missing file or ``ee_frame``, ``q0`` with
-            ``x0``, an unknown task, or any value of the wrong type.
+        ConfigError: Neither or both of ``urdf`` and ``example``, a missing file (or a directory) or ``ee_frame``,
+            ``q0`` with ``x0``, a ``q0``, ``x0``, ``q_guess`` or ``gravity`` that is not finite, an unknown task, or
+            any value of the wrong type.
     """
     s = Section(data, "robot")
     urdf_text = s.take("urdf", str | None, None)
@@ -48,6 +49,8 @@ def parse_robot(data: object, base: Path) -> RobotConfig:
     urdf = None
     if urdf_text is not None:
         urdf = (base / urdf_text).resolve()
+        if urdf.is_dir():
+            raise ConfigError(f"robot.urdf: {urdf_text} is a directory (at {urdf}), expected a .urdf file")
         if not urdf.is_file():
             raise ConfigError(f"robot.urdf: file not found: {urdf_text} (looked at {urdf})")
     locked = s.take("locked_joints", tuple[str, ...] | None, None)
@@ -69,6 +72,10 @@ def parse_robot(data: object, base: Path) -> RobotConfig:
         raise ConfigError("robot.ee_frame: required with 'urdf' (the end-effector frame's name)")
     if config.q0 is not None and config.x0 is not None:
         raise ConfigError("robot: give q0 or x0, not both")
+    for key in ("q0", "x0", "q_guess", "gravity"):
+        values = getattr(config, key)
+        if values is not None and not all(math.isfinite(x) for x in values):
+            raise ConfigError(f"robot.{key}: not finite: {list(values)} (every value must be a finite number)")
     s.finish(["urdf", "example", "ee_frame", "task", "locked_joints", "gravity", "q0", "x0", "q_guess"])
     return config
 
