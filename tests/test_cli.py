@@ -114,3 +114,34 @@ def test_bad_fps_and_directories_fail_before_the_run(tmp_path: Path) -> None:
     result = nsppc("run", str(tmp_path), "--out", str(out))
     assert result.returncode == 1 and result.stderr.count("\n") == 1 and "is a directory" in result.stderr
     assert not out.exists()
+
+
+@pytest.mark.parametrize("command", [["run", "CONFIG"], ["bench", "--quick"], ["bench", "--robustness", "--quick"]])
+@pytest.mark.parametrize(
+    ("out", "message"),
+    [
+        ("FILE", r"(--out|output folder) .*/a_file is a file, expected a folder"),
+        ("FILE/sub", r"(--out|output folder) .*/a_file/sub: its parent .*/a_file is a file, expected a folder"),
+        ("/sys/nsppc_out/run", r"(--out|output folder) /sys/nsppc_out/run: cannot create it in /sys"),
+        ("/proc", r"(--out|output folder) /proc is not writable"),
+    ],
+)
+def test_bad_out_is_one_line_before_anything_runs(tmp_path: Path, command: list[str], out: str, message: str) -> None:
+    import re
+
+    file = tmp_path / "a_file"
+    file.write_text("keep me")
+    args = [str(short_config(tmp_path)) if a == "CONFIG" else a for a in command]
+    before = sorted(p.name for p in tmp_path.iterdir())
+    result = nsppc(*args, "--out", out.replace("FILE", str(file)), "--no-plots" if command[0] == "run" else "--resume")
+    assert result.returncode == 1, result.stderr
+    assert result.stderr.count("\n") == 1 and re.match(r"nsppc: error: " + message, result.stderr), result.stderr
+    assert "Traceback" not in result.stderr and result.stdout == ""
+    assert file.read_text() == "keep me" and not Path("/sys/nsppc_out").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_out_with_missing_parents_is_created(tmp_path: Path) -> None:
+    from nsppc.outdir import prepare_output_dir
+
+    assert prepare_output_dir(tmp_path / "a" / "b").is_dir()

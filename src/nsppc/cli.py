@@ -83,22 +83,25 @@ def _run(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     if args.speed and (args.robustness or args.step or args.jobs != 1 or args.quick or args.resume):
         raise NsppcError("--speed takes only --out")
+    if not args.robustness and not args.speed and (args.step or args.jobs != 1):
+        raise NsppcError("--step and --jobs belong to --robustness")
+    from nsppc.outdir import prepare_output_dir
+
+    default = "out/speed" if args.speed else ("out/robustness" if args.robustness else "out/bench")
+    out = prepare_output_dir(args.out or default, "--out")  # before anything runs
     _compile_notice()
     if args.speed:
         from nsppc.bench.speed import run_speed_benchmark
 
-        return run_speed_benchmark(Path(args.out) if args.out else Path("out/speed"))
+        return run_speed_benchmark(out)
     if args.robustness:
         from nsppc.bench.robustness import EXTRA_SCENARIOS, SCENARIOS, run_robustness
 
         scenarios = (*SCENARIOS, *EXTRA_SCENARIOS) if args.step else SCENARIOS
-        out = Path(args.out) if args.out else Path("out/robustness")
         return run_robustness(out, quick=args.quick, resume=args.resume, scenarios=scenarios, jobs=args.jobs)
-    if args.step or args.jobs != 1:
-        raise NsppcError("--step and --jobs belong to --robustness")
     from nsppc.bench.compare import run_benchmark
 
-    return run_benchmark(Path(args.out) if args.out else Path("out/bench"), quick=args.quick, resume=args.resume)
+    return run_benchmark(out, quick=args.quick, resume=args.resume)
 
 
 def _sweep(args: argparse.Namespace) -> int:

@@ -50,6 +50,10 @@ class SimulationDiverged(NsppcError):  # noqa: N818  (a state, named as users sa
         self.log = log
 
 
+class OutputError(NsppcError):
+    """An output folder cannot be used: it is a file, it cannot be created, or a file cannot be written in it."""
+
+
 class NsppcWarning(UserWarning):
     """A setting that works but is likely to misbehave (for example gains too fast for the control period)."""
 

@@ -27,6 +27,7 @@ from nsppc.errors import ConfigError, FunnelError, NsppcError, RobotModelError
 from nsppc.metrics import RunMetrics, compute_metrics
 from nsppc.metrics_series import task_errors
 from nsppc.model.robot import Robot, as_task
+from nsppc.outdir import prepare_output_dir
 from nsppc.sim.contacts import contact_json
 from nsppc.sim.disturbances import Disturbance, JointTorque, PointForce, Window, Windows
 from nsppc.sim.simlog import SimLog
@@ -326,10 +327,15 @@ def run_experiment(
         The result, with the files written and the wall time of each phase [s]: ``simulation``, ``metrics``,
         ``plots``, ``replay``, ``save`` (the log, in a thread beside the other two), and ``outputs``, the wall time
         from the metrics' end until every file but ``metrics.json`` is written.
+
+    Raises:
+        ConfigError: What only the built robot can check (:func:`build_scenario`).
+        OutputError: ``out_dir`` is a file, cannot be created or is not writable (before the simulation).
     """
     from nsppc.viz.outputs import write_outputs
 
     scenario = build_scenario(config)
+    prepare_output_dir(out_dir)  # a file, an unwritable folder, ...: an error now, not after the simulation
     log, wall = _simulate(scenario, progress)
     start = time.perf_counter()
     metrics, errors = _measure(scenario, log, wall)
