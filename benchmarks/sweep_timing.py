@@ -53,9 +53,9 @@ def plain_loop(spec: Path) -> dict[str, Any]:
     _, experiments = prepare(spec)
     run_task(experiments[0].id, experiments[0].config)  # load the kernels (untimed)
     start = time.perf_counter()
-    stamps = []
+    stamps, rows = [], []
     for experiment in experiments:
-        run_task(experiment.id, experiment.config)
+        rows.append(run_task(experiment.id, experiment.config))
         stamps.append(time.perf_counter())
     wall = stamps[-1] - start
     n = len(experiments)
@@ -65,6 +65,7 @@ def plain_loop(spec: Path) -> dict[str, Any]:
         "wall": wall,
         "steady": wall / n,
         "task": wall / n,
+        "cpu": statistics.median(float(row["task_cpu_s"]) for row in rows),
         "rss": None,
         "load": load,
     }
@@ -81,6 +82,7 @@ def sweep(spec: Path, out: Path, workers: int) -> dict[str, Any]:
     steady = (stamps[-1] - stamps[0]) / (n - 1) * workers  # wall per task and worker [s]
     rss = max(float(row["worker_peak_rss_mb"]) for row in result.rows)
     task = statistics.median(float(row["task_wall_s"]) for row in result.rows)
+    cpu = statistics.median(float(row["task_cpu_s"]) for row in result.rows)
     return {
         "label": f"sweep, {workers} worker{'s' if workers > 1 else ''}",
         "n": n,
@@ -88,6 +90,7 @@ def sweep(spec: Path, out: Path, workers: int) -> dict[str, Any]:
         "steady": steady,
         "rss": rss,
         "task": task,
+        "cpu": cpu,
         "load": load,
         "workers": workers,
         "first_row": stamps[0] - start,
@@ -106,9 +109,10 @@ def main() -> None:
         two = sweep(spec, folder / "w2", 2)
     print(
         "| how | runs | load before | wall [s] | rollouts/min (whole command) | rollouts/min (steady) | "
-        "s per task and worker (steady) | s inside the task (median) | first row after [s] | peak RSS per worker [MB] |"
+        "s per task and worker (steady) | s inside the task (median) | CPU s per task (median) | first row after [s] | "
+        "peak RSS per worker [MB] |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in (loop, one, two):
         workers = r.get("workers", 1)
         steady_rate = 60.0 * workers / r["steady"]
@@ -117,7 +121,7 @@ def main() -> None:
         print(
             f"| {r['label']} | {r['n']} | {r['load']:.1f} | {r['wall']:.1f} | {60.0 * r['n'] / r['wall']:.1f} | "
             f"{steady_rate:.1f} | "
-            f"{r['steady']:.3f} | {r['task']:.3f} | {first} | {rss} |"
+            f"{r['steady']:.3f} | {r['task']:.3f} | {r['cpu']:.3f} | {first} | {rss} |"
         )
     print()
     print(f"scaling efficiency at 2 workers (whole command): {one['wall'] / (2 * two['wall']):.2f}")

@@ -7,7 +7,8 @@ Columns, one row per experiment:
 * every swept key path as its own column (named by the path, e.g. ``controller.k1``), typed from its values:
   booleans, integers, numbers or strings; a list or mapping value is stored as its JSON text;
 * every scalar field of :class:`nsppc.metrics.RunMetrics` (SI units; typed from its annotations), the hold
-  summary of :mod:`nsppc.sweep.task` and the task's ``task_wall_s`` [s] and ``worker_peak_rss_mb`` [MB].
+  summary of :mod:`nsppc.sweep.task` and the task's ``task_wall_s`` and ``task_cpu_s`` [s] and
+  ``worker_peak_rss_mb`` [MB].
 
 :class:`ResultTable` rewrites the file atomically (:mod:`nsppc.atomic`) at most once per ``flush_interval`` while
 rows arrive and once at the end, so an interrupt loses no finished row and a crash at most the last interval's.

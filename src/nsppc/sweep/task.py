@@ -6,7 +6,8 @@ simulator's reason; a run that raises (a setting only the built robot can reject
 runs the task again on another worker (:mod:`nsppc.sweep.engine`).
 
 The row holds every scalar of ``metrics.json`` (:meth:`nsppc.metrics.RunMetrics.to_json_dict`) and a summary of
-the holds (:func:`hold_columns`), plus the task's own wall time and the worker's peak memory.
+the holds (:func:`hold_columns`), plus the task's own wall and CPU time (their ratio shows how much of a core
+the run had) and the worker's peak memory.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ HOLD_COLUMNS: dict[str, tuple[str, str]] = {
     "peak_observer_error": ("observer_error", "max"),
 }
 #: Columns of the task itself (not of the run): they differ from one execution to the next.
-TASK_COLUMNS: tuple[str, ...] = ("task_wall_s", "worker_peak_rss_mb")
+TASK_COLUMNS: tuple[str, ...] = ("task_wall_s", "task_cpu_s", "worker_peak_rss_mb")
 
 
 def metric_scalars(record: dict[str, Any]) -> dict[str, Any]:
@@ -76,7 +77,7 @@ def run_task(experiment_id: str, config: ExperimentConfig, keep_dir: str | None 
     """
     from nsppc.experiment import build_scenario, run_experiment, run_scenario
 
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     row: dict[str, Any] = {"id": experiment_id}
     try:
         if keep_dir is not None:
@@ -94,5 +95,6 @@ def run_task(experiment_id: str, config: ExperimentConfig, keep_dir: str | None 
         row["status"] = "error"
         row["message"] = f"{type(error).__name__}: {text[0] if text else ''}".strip()
     row["task_wall_s"] = time.perf_counter() - start
+    row["task_cpu_s"] = time.process_time() - cpu
     row["worker_peak_rss_mb"] = _peak_rss_mb()
     return row
