@@ -16,7 +16,7 @@ from nsppc.errors import SimulationError
 from nsppc.experiment import RunResult, build_scenario, run_scenario
 from nsppc.model.robot import Robot
 from nsppc.sim.disturbances import Disturbance, JointTorque, PointForce, Window
-from nsppc.sim.mujoco_model import compile_plant
+from nsppc.sim.mujoco_model import check_agreement, compile_plant
 from nsppc.sim.obstacles import Obstacle
 from nsppc.sim.simulator import Simulator
 
@@ -76,9 +76,14 @@ def test_accelerations_agree_with_armature_and_every_kind_of_disturbance(panda: 
         assert np.max(np.abs(stepped[0][0] - stepped[1][0])) < 1e-12
 
 
-def test_the_mujoco_engine_refuses_a_plant_that_is_not_the_urdfs(panda: Robot) -> None:
-    with pytest.raises(SimulationError, match="mass_scale"):
-        Simulator(panda.copy(mass_scale=1.2), 1e-3, engine="mujoco")
+def test_scaled_masses_carry_over_and_another_plant_is_refused(panda: Robot) -> None:
+    plant = panda.copy(mass_scale=0.8, mass_scales=np.linspace(1.3, 0.7, 7).tolist())
+    assert check_agreement(plant, compile_plant(plant), samples=5) < DYNAMICS_TOL
+    moved = panda.copy()
+    inertia = moved.model.inertias[3]
+    moved.model.inertias[3] = pin.Inertia(inertia.mass, inertia.lever + 0.05, inertia.inertia)  # not the URDF's
+    with pytest.raises(SimulationError, match="differs from its Pinocchio plant"):
+        Simulator(moved, 1e-3, engine="mujoco")
     with pytest.raises(SimulationError, match="choose one of pinocchio, mujoco"):
         Simulator(panda, 1e-3, engine="bullet")  # type: ignore[arg-type]
     with pytest.raises(SimulationError, match="need the mujoco engine"):

@@ -10,10 +10,13 @@ The model is made to match what the Pinocchio model simulates:
 * the rotor armature is the Pinocchio model's (``model.armature``; example-robot-data's loader adds some that the
   URDF does not carry), joint damping, friction and limits are off, gravity is the Pinocchio model's;
 * the URDF's visual and collision geometry is dropped (MuJoCo cannot read every mesh format); contact geometry is
-  added only for declared obstacles (:mod:`nsppc.sim.obstacles`), otherwise contact is disabled.
+  added only for declared obstacles (:mod:`nsppc.sim.obstacles`), otherwise contact is disabled;
+* a plant whose masses were scaled after loading (``Robot.copy(mass_scale=..., mass_scales=...)``: each joint
+  body's mass and rotational inertia times a factor, centre of mass kept) gets the same factor on every link that
+  the joint body merges, which scales the merged body the same way (:func:`mass_factors`).
 
-:func:`check_agreement` compares the joint-space inertia matrices of both models at a few configurations: a plant
-whose masses were scaled after loading (``Robot.copy(mass_scale=...)``) is not the URDF's and is refused.
+:func:`check_agreement` then compares the joint-space inertia matrices of both models at a few configurations and
+refuses a plant that differs in any other way.
 """
 
 from __future__ import annotations
@@ -177,7 +180,7 @@ def check_agreement(robot: Robot, mj_model: mujoco.MjModel, samples: int = 3) ->
     """The largest relative difference of M(q) between the engines on ``samples`` seeded configurations.
 
     Raises:
-        SimulationError: It exceeds 1e-8 (the plant is not the URDF's, for example its masses were scaled).
+        SimulationError: It exceeds 1e-8 (the plant is not the URDF's, with its masses scaled at most).
     """
     model, data, mj_data = robot.model, robot.model.createData(), mujoco.MjData(mj_model)
     rng = np.random.default_rng(0)
@@ -191,21 +194,56 @@ def check_agreement(robot: Robot, mj_model: mujoco.MjModel, samples: int = 3) ->
     if worst > _AGREEMENT:
         raise SimulationError(
             f"the MuJoCo model of {robot.name} differs from its Pinocchio plant (M(q) by {worst:.2g} relative): the "
-            "mujoco engine simulates the URDF's masses (no mass_scale)"
+            "mujoco engine simulates the URDF's links, with their masses scaled at most"
         )
     return worst
 
 
+def mass_factors(mj_model: mujoco.MjModel, model: pin.Model) -> FloatArray:
+    """Per MuJoCo body, the Pinocchio joint body's mass over the URDF mass of the links it merges [-].
+
+    A body belongs to the joint of its nearest ancestor (itself included) that has one; the bodies fixed to the
+    world, and joint bodies without mass, get 1.
+    """
+    owner = np.zeros(mj_model.nbody, dtype=int)  # the Pinocchio joint of each body (0: fixed to the world)
+    for body in range(1, mj_model.nbody):
+        if mj_model.body_jntnum[body]:
+            owner[body] = model.getJointId(mj_model.joint(int(mj_model.body_jntadr[body])).name)
+        else:
+            owner[body] = owner[int(mj_model.body_parentid[body])]
+    factors = np.ones(mj_model.nbody)
+    for joint in range(1, model.njoints):
+        bodies = owner == joint
+        urdf_mass = float(np.sum(mj_model.body_mass[bodies]))
+        if urdf_mass > 0.0:
+            factors[bodies] = model.inertias[joint].mass / urdf_mass
+    return factors
+
+
+def _compile(spec: mujoco.MjSpec, name: str) -> mujoco.MjModel:
+    try:
+        return spec.compile()
+    except ValueError as error:
+        raise SimulationError(f"MuJoCo could not compile the plant of {name}: {error}") from error
+
+
 def compile_plant(robot: Robot, obstacles: Sequence[Obstacle] = ()) -> mujoco.MjModel:
-    """Compile a robot's plant with its obstacles (:func:`plant_spec`).
+    """Compile a robot's plant with its obstacles (:func:`plant_spec`), its links' masses scaled as the plant's.
 
     Raises:
         SimulationError: MuJoCo cannot compile it, or it does not agree with the Pinocchio model.
     """
     spec = plant_spec(robot, check_obstacles(obstacles))
-    try:
-        mj_model = spec.compile()
-    except ValueError as error:
-        raise SimulationError(f"MuJoCo could not compile the plant of {robot.name}: {error}") from error
+    mj_model = _compile(spec, robot.name)
+    factors = mass_factors(mj_model, robot.model)
+    if np.any(np.abs(factors - 1.0) > 1e-15):
+        for body in range(1, mj_model.nbody):
+            link = spec.body(mj_model.body(body).name)
+            link.mass *= factors[body]
+            if np.all(np.isfinite(link.fullinertia)):
+                link.fullinertia = link.fullinertia * factors[body]
+            else:
+                link.inertia = link.inertia * factors[body]
+        mj_model = _compile(spec, robot.name)
     check_agreement(robot, mj_model)
     return mj_model
