@@ -199,3 +199,28 @@ def test_invalid_params_name_the_field(params_type: type, field: str, value: flo
 def test_posture_of_the_wrong_length_is_refused(planar: Robot) -> None:
     with pytest.raises(ControllerError, match="posture must have 3"):
         PIDTaskController(planar, Setpoints(np.array([[0.3, 2.1]])), PIDTaskParams(posture=(0.0, 1.0)))
+
+
+@pytest.mark.parametrize("name", ["ppc", *sorted(BASELINES)])
+def test_reset_takes_lists_and_names_the_shapes(planar: Robot, name: str) -> None:
+    controller = build(name, planar, Setpoints(np.array([[0.3, 2.1]])))
+    q = planar_start(planar).tolist()
+    with pytest.raises(ControllerError, match=r"measured q must have shape \(3,\) for planar3, got \(2,\)"):
+        controller.reset(0.0, q[:2], [0.0] * 3)
+    with pytest.raises(ControllerError, match=r"measured v must have shape \(3,\) for planar3, got \(3, 1\)"):
+        controller.reset(0.0, q, [[0.0]] * 3)
+    controller.reset(0.0, q, [0.0] * 3)
+    tau = controller.compute(0.001, np.array(q), np.zeros(3)).tau
+    assert tau.shape == (3,) and np.all(np.isfinite(tau))
+
+
+def test_ppc_compute_names_the_shapes(planar: Robot) -> None:
+    controller = build("ppc", planar, Setpoints(np.array([[0.3, 2.1]])))
+    q = planar_start(planar)
+    controller.reset(0.0, q, np.zeros(3))
+    controller.compute(0.0, q, np.zeros(3))
+    with pytest.raises(ControllerError, match=r"measured q must have shape \(3,\) for planar3, got \(4,\)"):
+        controller.compute(0.001, np.append(q, 0.0), np.zeros(3))
+    with pytest.raises(ControllerError, match=r"measured v must have shape \(3,\) for planar3, got \(2,\)"):
+        controller.compute(0.001, q, np.zeros(2))
+    assert np.all(np.isfinite(controller.compute(0.001, list(q), [0.0, 0.0, 0.0]).tau))

@@ -176,3 +176,12 @@ def test_missing_urdf_is_a_urdf_error(tmp_path) -> None:  # type: ignore[no-unty
 def test_bad_gravity_vector() -> None:
     with pytest.raises(RobotModelError, match=r"gravity must have 3 entries"):
         Robot.from_urdf(PLANAR_URDF, "ee", "xy", gravity=[0.0, -9.81])
+
+
+def test_kinematics_take_lists_and_name_the_shapes(planar: Robot) -> None:
+    q = [0.5, 1.3, 1.3]
+    assert np.allclose(planar.task_position(q), planar.task_position(np.array(q)))
+    assert planar.ee_pose(q)[1].shape == (3, 3) and planar.task_jacobian(q).shape == (2, 3)
+    for method in (planar.task_position, planar.ee_pose, planar.task_jacobian):
+        with pytest.raises(RobotModelError, match=r"q must have shape \(3,\) for planar3, got \(2,\)"):
+            method([0.5, 1.3])

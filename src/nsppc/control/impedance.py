@@ -24,7 +24,7 @@ from nsppc.control.baseline_common import (
     project_null,
 )
 from nsppc.control.nullspace import NullSpaceBasis
-from nsppc.control.protocol import Command, check_measured_state, register_controller
+from nsppc.control.protocol import Command, measured_state, register_controller
 from nsppc.control.reference import Plan, Reference
 from nsppc.model.robot import Robot
 
@@ -75,8 +75,7 @@ class ImpedanceController:
 
     def reset(self, t: float, q: FloatArray, v: FloatArray) -> None:
         """Start at time ``t`` [s] from the measured state: plans the reference and fixes the posture gains."""
-        check_measured_state(q, v, t)
-        self.robot.check_state(q, v)
+        q, v = measured_state(self.robot, q, v, t)
         p = self.params
         terms = self.robot.terms(q, v)
         self.plan = plan_from(self.robot, self.reference, t, terms)

@@ -27,7 +27,7 @@ from nsppc.control.baseline_common import (
     project_null,
 )
 from nsppc.control.nullspace import NullSpaceBasis
-from nsppc.control.protocol import Command, check_measured_state, register_controller
+from nsppc.control.protocol import Command, measured_state, register_controller
 from nsppc.control.reference import Plan, Reference, SetpointPlan, Setpoints, minimum_jerk
 from nsppc.control.task import task_error
 from nsppc.errors import ControllerError, RobotModelError
@@ -105,8 +105,7 @@ class PIDTaskController:
 
     def reset(self, t: float, q: FloatArray, v: FloatArray) -> None:
         """Start at time ``t`` [s] from the measured state: plans the reference and fixes the gains at ``q``."""
-        check_measured_state(q, v, t)
-        self.robot.check_state(q, v)
+        q, v = measured_state(self.robot, q, v, t)
         p = self.params
         terms = self.robot.terms(q, v)
         self.plan = plan_from(self.robot, self.reference, t, terms)
@@ -230,8 +229,7 @@ class PIDJointController:
 
     def reset(self, t: float, q: FloatArray, v: FloatArray) -> None:
         """Start at time ``t`` [s]: plans the reference, solves IK for every set point and fixes the gains."""
-        check_measured_state(q, v, t)
-        self.robot.check_state(q, v)
+        q, v = measured_state(self.robot, q, v, t)
         p = self.params
         terms = self.robot.terms(q, v)
         plan = plan_from(self.robot, self.reference, t, terms)

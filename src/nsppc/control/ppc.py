@@ -42,7 +42,7 @@ from nsppc.control.law_data import (
 from nsppc.control.law_work import new_work
 from nsppc.control.observers import AdaptiveObserver, DisturbanceObserver, MomentumObserver, NoObserver
 from nsppc.control.ppc_params import PPCParams, diagonal_gain, gain_matrix
-from nsppc.control.protocol import Command, Diagnostics, check_measured_state, register_controller
+from nsppc.control.protocol import Command, Diagnostics, check_measured_state, measured_state, register_controller
 from nsppc.control.reference import Plan, Reference, RefSample
 from nsppc.control.sample_time import SAMPLE_TIME_LIMIT, sample_time_warnings
 from nsppc.control.task import check_reference
@@ -98,6 +98,7 @@ class PPCController:
         self.Gamma_inv: FloatArray | None = None
         self.Kv = np.zeros((n, n))
         self.posture = np.zeros(robot.nq)
+        self._q_shape, self._v_shape = (robot.nq,), (robot.nv,)
         self._next_restart = 0
         self._restart_at = -math.inf  # the next restart time (less a tolerance): the first compute starts a funnel
         self._segment = -1
@@ -143,8 +144,7 @@ class PPCController:
 
     def reset(self, t: float, q: FloatArray, v: FloatArray) -> None:
         """Start at time ``t`` [s] from the measured state: plans the reference from the current pose."""
-        check_measured_state(q, v, t)
-        self.robot.check_state(q, v)
+        q, v = measured_state(self.robot, q, v, t)
         p = self.params
         terms = self.robot.terms(q, v)
         rotation = terms.rotation if self.robot.task == "pose" else None
@@ -315,6 +315,8 @@ class PPCController:
         if not math.isfinite(t):
             raise ControllerError(f"measured time is not finite: {t}")
         q, v = np.asarray(q, dtype=np.float64), np.asarray(v, dtype=np.float64)  # the step takes float arrays
+        if q.shape != self._q_shape or v.shape != self._v_shape:  # one tuple comparison each period
+            measured_state(self.robot, q, v, t)  # raises, naming the expected and the given shapes
         self.robot.dynamics_terms(q, v)  # the passes leave M, C, g and the joint Jacobians in the step's model
         ref = self.plan.sample(t)
         if t >= self._restart_at:

@@ -152,3 +152,27 @@ def check_measured_state(q: FloatArray, v: FloatArray, t: float) -> None:
             raise ControllerError(f"measured {name} is not finite at t={t:.6g} s (entries {bad.tolist()})")
     if not np.isfinite(t):
         raise ControllerError(f"measured time is not finite: {t}")
+
+
+def measured_state(robot: Any, q: Any, v: Any, t: float) -> tuple[FloatArray, FloatArray]:
+    """A measured state as float arrays of the robot's sizes, checked to be finite.
+
+    Args:
+        robot: The controller's :class:`~nsppc.Robot` (its ``nq``, ``nv`` and ``name``).
+        q: Measured configuration, any sequence of ``nq`` numbers [rad or m].
+        v: Measured velocity, any sequence of ``nv`` numbers [rad/s or m/s].
+        t: Time of the measurement [s], for the message.
+
+    Returns:
+        ``(q, v)`` as float64 arrays of shapes ``(nq,)`` and ``(nv,)``.
+
+    Raises:
+        ControllerError: A shape that is not the robot's (naming the expected and the given shape), or a value
+            that is not finite.
+    """
+    q, v = np.asarray(q, dtype=np.float64), np.asarray(v, dtype=np.float64)
+    for name, value, size in (("q", q, robot.nq), ("v", v, robot.nv)):
+        if value.shape != (size,):
+            raise ControllerError(f"measured {name} must have shape ({size},) for {robot.name}, got {value.shape}")
+    check_measured_state(q, v, t)
+    return q, v

@@ -216,10 +216,16 @@ class Robot:
 
     def check_state(self, q: FloatArray, v: FloatArray) -> None:
         """Raise :class:`RobotModelError` unless ``q`` and ``v`` have the robot's sizes."""
-        if np.shape(q) != (self.nq,):
-            raise RobotModelError(f"q must have shape ({self.nq},) for {self.name}, got {np.shape(q)}")
+        self.configuration(q)
         if np.shape(v) != (self.nv,):
             raise RobotModelError(f"v must have shape ({self.nv},) for {self.name}, got {np.shape(v)}")
+
+    def configuration(self, q: Sequence[float] | FloatArray) -> FloatArray:
+        """``q`` (``nq`` numbers) as a float array ``(nq,)`` [rad or m]; else :class:`RobotModelError` (both shapes)."""
+        array = np.asarray(q, dtype=float)
+        if array.shape != (self.nq,):
+            raise RobotModelError(f"q must have shape ({self.nq},) for {self.name}, got {array.shape}")
+        return array
 
     # ------------------------------------------------------------------ kinematics helpers
 
@@ -231,20 +237,21 @@ class Robot:
         """The configuration ``q ⊕ dq`` reached by moving along the tangent vector ``dq``."""
         return np.asarray(pin.integrate(self.model, q, dq), dtype=float)
 
-    def ee_pose(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """End-effector position ``(3,)`` [m] and rotation ``(3, 3)`` in the world frame at ``q``."""
-        pin.forwardKinematics(self.model, self.data, q)
+    def ee_pose(self, q: Sequence[float] | FloatArray) -> tuple[FloatArray, FloatArray]:
+        """End-effector position ``(3,)`` [m] and rotation ``(3, 3)`` in the world frame at ``q`` ``(nq,)``."""
+        pin.forwardKinematics(self.model, self.data, self.configuration(q))
         placement = pin.updateFramePlacement(self.model, self.data, self.frame_id)
         return np.array(placement.translation), np.array(placement.rotation)
 
-    def task_position(self, q: FloatArray) -> FloatArray:
-        """The task position ``x`` at ``q`` (the task rows of the end-effector position) [m]."""
-        pin.forwardKinematics(self.model, self.data, q)
+    def task_position(self, q: Sequence[float] | FloatArray) -> FloatArray:
+        """The task position ``x`` at ``q`` ``(nq,)`` (the task rows of the end-effector position) [m]."""
+        pin.forwardKinematics(self.model, self.data, self.configuration(q))
         placement = pin.updateFramePlacement(self.model, self.data, self.frame_id)
         return np.array(placement.translation[: self._position_rows])
 
-    def task_jacobian(self, q: FloatArray) -> FloatArray:
-        """The task Jacobian ``J`` at ``q``, world-aligned, shape ``(m, nv)``."""
+    def task_jacobian(self, q: Sequence[float] | FloatArray) -> FloatArray:
+        """The task Jacobian ``J`` at ``q`` ``(nq,)``, world-aligned, shape ``(m, nv)``."""
+        q = self.configuration(q)
         jacobian = pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
         return np.array(jacobian[self._rows])
 
@@ -368,13 +375,10 @@ class Robot:
             The terms, as independent arrays.
         """
         M, C, g, J6, J6dot, placement = (np.array(a) for a in self.pinocchio_terms(q, v))
-        position, rotation = placement[:3, 3], placement[:3, :3]
+        position, rotation = np.array(placement[:3, 3]), placement[:3, :3]
         Minv = np.array(pin.computeMinverse(self.model, self.data, q))
-        m = self.task_dim
-        J = np.array(J6[:m])
-        Jdot = np.array(J6dot[:m])
+        J, Jdot = np.array(J6[: self.task_dim]), np.array(J6dot[: self.task_dim])
         v_array = np.array(v, dtype=float)
-        position = np.array(position)
         return Terms(
             q=np.array(q, dtype=float),
             v=v_array,
