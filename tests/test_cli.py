@@ -145,3 +145,22 @@ def test_out_with_missing_parents_is_created(tmp_path: Path) -> None:
     from nsppc.outdir import prepare_output_dir
 
     assert prepare_output_dir(tmp_path / "a" / "b").is_dir()
+
+
+def test_version_and_help_name_exit_codes_and_files() -> None:
+    import importlib.metadata
+
+    import nsppc as package
+    from nsppc.cli import main
+
+    assert package.__version__ == importlib.metadata.version("nsppc")
+    result = nsppc("--version")
+    assert result.returncode == 0 and result.stdout == f"nsppc {package.__version__}\n"
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--help"])
+    assert exit_info.value.code == 0
+    text = nsppc("--help").stdout
+    for code in ("0 ", "1 ", "2 ", "3 ", "130 "):
+        assert f"\n  {code}" in text, code
+    for name in ("log.npz", "metrics.json", "replay.html", "summary.json", "results.parquet", "step_timing.json"):
+        assert name in text, name

@@ -4,6 +4,7 @@ The end effector tracks a target inside a prescribed error funnel while the arm'
 null space of the task. Robots load from any URDF (or an example-robot-data name) into Pinocchio.
 """
 
+from importlib import metadata as _metadata
 from typing import TYPE_CHECKING, Any
 
 from nsppc.control.funnel import Funnel, FunnelSpec
@@ -33,6 +34,11 @@ from nsppc.model.robot import Robot, Terms
 
 if TYPE_CHECKING:
     from nsppc.viz.replay import ReplayError, export_html
+
+try:
+    __version__: str = _metadata.version("nsppc")  #: the installed distribution's version (pyproject.toml)
+except _metadata.PackageNotFoundError:  # pragma: no cover - a source tree on sys.path that was never installed
+    __version__ = "0+unknown"
 
 
 def __getattr__(name: str) -> Any:
@@ -70,6 +76,7 @@ __all__ = [
     "Terms",
     "Trajectory",
     "URDFError",
+    "__version__",
     "controller_type",
     "controller_types",
     "export_html",

@@ -1,7 +1,8 @@
 """The ``nsppc`` command line: ``nsppc run CONFIG``, ``nsppc bench`` (``--robustness``, ``--speed``), ``nsppc sweep``.
 
 Errors of the library (bad config, bad URDF, ...) print one line on stderr and exit with status 1; a run that
-diverges writes its partial log and metrics, says so in one line, and exits with status 3.
+diverges writes its partial log and metrics, says so in one line, and exits with status 3; an interrupt exits
+with 130 (:data:`EPILOG` lists them, and the files each command writes, in ``nsppc --help``).
 """
 
 from __future__ import annotations
@@ -146,11 +147,37 @@ def _show_warning(
     print(f"nsppc: warning: {message}", file=sys.stderr)
 
 
+#: The end of ``nsppc --help``: the exit statuses and the files each command writes.
+EPILOG = """\
+exit status:
+  0    done
+  1    an error (bad config, URDF, --out, ...): one line on stderr; a config or --out error stops before any
+       simulation
+  2    bad command-line arguments (usage on stderr)
+  3    run: the simulation diverged (its partial log.npz and metrics.json are written all the same)
+  130  interrupted (Ctrl-C; SIGTERM too for sweep)
+
+files written:
+  run     DIR/log.npz (the whole run), metrics.json, the PNG plots (phase, errors, hold_errors, torques,
+          null_deflection, observer; contact with obstacles), replay.html; DIR defaults to out/<experiment name>
+  bench   DIR/runs/<scenario>/<controller>/{log.npz,metrics.json}, summary.json, summary.md, plots/<scenario>.png
+          (--robustness: runs/<scenario>/<fault>/<controller>/, summary.json, summary.md;
+          --speed: step_timing.json, step_timing.md)
+  sweep   DIR/results.parquet, DIR/report.md (with --keep-logs DIR/runs/<id>/)
+"""
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``nsppc`` (one sub-command each, each with ``--help``)."""
+    from nsppc import __version__
+
     parser = argparse.ArgumentParser(
-        prog="nsppc", description="Null-space prescribed-performance control of redundant arms."
+        prog="nsppc",
+        description="Null-space prescribed-performance control of redundant arms.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.add_argument("--version", action="version", version=f"nsppc {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
     run = commands.add_parser("run", help="run one experiment from a YAML config", description="Run one experiment.")
     run.add_argument("config", help="the experiment's YAML file (see configs/)")
