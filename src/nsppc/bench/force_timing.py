@@ -21,7 +21,15 @@ import numpy as np
 from nsppc.config import ExperimentConfig, load_config
 from nsppc.experiment import Scenario, build_scenario
 
-__all__ = ["FORCE_SCENARIOS", "ForceTiming", "force_table", "time_force_scenario", "without_point_forces"]
+__all__ = [
+    "FORCE_SCENARIOS",
+    "ForceTiming",
+    "first_cycle",
+    "force_table",
+    "run_seconds",
+    "time_force_scenario",
+    "without_point_forces",
+]
 
 ROOT = Path(__file__).resolve().parents[3]
 #: The shipped PPC scenarios with a point force on a link (configs/<name>.yaml).
@@ -79,7 +87,7 @@ def without_point_forces(config: ExperimentConfig) -> ExperimentConfig:
     return dataclasses.replace(config, disturbances=kept)
 
 
-def _run_seconds(config: ExperimentConfig, duration: float) -> float:
+def run_seconds(config: ExperimentConfig, duration: float) -> float:
     """Wall time of :meth:`Simulator.run` of a new scenario of ``config`` over ``duration`` [s] (building excluded)."""
     scenario = build_scenario(config)
     start = time.perf_counter()
@@ -87,7 +95,7 @@ def _run_seconds(config: ExperimentConfig, duration: float) -> float:
     return time.perf_counter() - start
 
 
-def _first_cycle(scenario: Scenario) -> float:
+def first_cycle(scenario: Scenario) -> float:
     """The end of the plan's first hold [s] (the whole scenario if it has no hold)."""
     holds = scenario.plan.holds
     return float(holds[0][1]) if holds else scenario.duration
@@ -113,16 +121,16 @@ def time_force_scenario(name: str, repeats: int = 3, duration: float | None = No
     free = without_point_forces(config)
     scenario = build_scenario(config)
     simulator = scenario.simulator
-    simulated = _first_cycle(scenario) if duration is None else float(duration)
+    simulated = first_cycle(scenario) if duration is None else float(duration)
     periods = round(simulated / simulator.dt)
     warm_up = min(simulated, _WARM_UP_PERIODS * simulator.dt)
     for variant in (free, config):
-        _run_seconds(variant, warm_up)
+        run_seconds(variant, warm_up)
     with_force: list[float] = []
     without_force: list[float] = []
     for _ in range(repeats):  # alternating, so that a slow spell of a shared machine slows both alike
-        without_force.append(_run_seconds(free, simulated))
-        with_force.append(_run_seconds(config, simulated))
+        without_force.append(run_seconds(free, simulated))
+        with_force.append(run_seconds(config, simulated))
     per_period = 1e6 / periods
     median_with = float(np.median(with_force)) * per_period
     median_without = float(np.median(without_force)) * per_period

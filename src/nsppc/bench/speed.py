@@ -41,6 +41,7 @@ import numpy as np
 import pinocchio as pin
 
 from nsppc.atomic import atomic_write_bytes
+from nsppc.bench.engine_timing import ENGINE_SCENARIOS, engine_table, time_engines
 from nsppc.bench.floors import floor_calls, pinocchio_calls
 from nsppc.bench.force_timing import FORCE_SCENARIOS, force_table, time_force_scenario
 from nsppc.control.ppc import PPCController, PPCParams
@@ -272,7 +273,7 @@ def markdown_table(timings: list[StepTiming], machine: str) -> str:
 
 
 def run_speed_benchmark(out: Path, repetitions: int = 2000) -> int:
-    """Run the step timing, the point-force timing and the paper-run timing; print and write the results.
+    """Run the step timing, the point-force and engine timings and the paper-run timing; print and write them.
 
     Args:
         out: Folder of ``step_timing.json`` and ``step_timing.md`` (created).
@@ -285,6 +286,7 @@ def run_speed_benchmark(out: Path, repetitions: int = 2000) -> int:
     with tempfile.TemporaryDirectory() as folder:
         timings = [time_robot(name, robot, q, repetitions) for name, robot, q in _cases(Path(folder))]
     forces = [time_force_scenario(name) for name in FORCE_SCENARIOS]
+    engines = [time_engines(name) for name in ENGINE_SCENARIOS]
     paper = time_paper_run()
     machine = f"{_cpu_name()} ({os.cpu_count()} cores), Python {platform.python_version()}, pin {pin.__version__}"
     record = {
@@ -293,6 +295,7 @@ def run_speed_benchmark(out: Path, repetitions: int = 2000) -> int:
         "repetitions": repetitions,
         "robots": [asdict(t) for t in timings],
         "point_force_runs": [asdict(f) for f in forces],
+        "engine_runs": [asdict(e) for e in engines],
         "paper_run": paper,
         "one_time_costs_s": {"import_nsppc": _import_time(), **_first_step_times()},
         "note": (
@@ -301,7 +304,7 @@ def run_speed_benchmark(out: Path, repetitions: int = 2000) -> int:
         ),
     }
     atomic_write_bytes(out / "step_timing.json", (json.dumps(record, indent=2) + "\n").encode())
-    table = markdown_table(timings, machine) + "\n" + force_table(forces)
+    table = markdown_table(timings, machine) + "\n" + force_table(forces) + "\n" + engine_table(engines)
     costs = record["one_time_costs_s"]
     table += (
         f"\nOne-time costs (fresh interpreter): import nsppc {costs['import_nsppc']:.2f} s; first control step "
