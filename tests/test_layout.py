@@ -148,12 +148,17 @@ def test_no_module_is_over_400_lines_except_those_being_split() -> None:
     assert set(too_long) <= TOO_LONG_FOR_NOW, f"modules over {MAX_LINES} lines: {too_long}"
 
 
-def imports_pinocchio(file: Path) -> bool:
-    """Whether ``file`` imports Pinocchio or example-robot-data anywhere (module level or in a function)."""
+def imported_packages(file: Path) -> set[str]:
+    """The top-level packages ``file`` imports anywhere (module level or in a function)."""
     tree = ast.parse(file.read_text(encoding="utf-8"))
     imported = [alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names]
     imported += [node.module or "" for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)]
-    return any(name.split(".")[0] in PINOCCHIO_MODULES for name in imported)
+    return {name.split(".")[0] for name in imported}
+
+
+def imports_pinocchio(file: Path) -> bool:
+    """Whether ``file`` imports Pinocchio or example-robot-data anywhere (module level or in a function)."""
+    return bool(imported_packages(file) & set(PINOCCHIO_MODULES))
 
 
 def test_the_pinocchio_check_sees_an_import() -> None:
@@ -168,3 +173,15 @@ def test_pinocchio_is_imported_only_by_the_model_the_simulator_and_the_viewer(fi
     if path.startswith(PINOCCHIO_PACKAGES) or path in PINOCCHIO_ALSO:
         return
     assert not imports_pinocchio(file), f"{path} imports Pinocchio outside {PINOCCHIO_PACKAGES}"
+
+
+@pytest.mark.parametrize("file", sorted(PACKAGE.rglob("*.py")), ids=relative)
+def test_mujoco_is_imported_only_by_the_simulator(file: Path) -> None:
+    path = relative(file)
+    if not path.startswith("nsppc/sim/"):
+        assert "mujoco" not in imported_packages(file), f"{path} imports MuJoCo outside nsppc/sim/"
+
+
+def test_the_mujoco_check_sees_an_import() -> None:
+    assert "mujoco" in imported_packages(PACKAGE / "sim" / "mujoco_model.py")
+
