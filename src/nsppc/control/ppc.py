@@ -265,11 +265,11 @@ class PPCController:
         self._reference_sample: RefSample | None = None
         self._reference: Any = None
 
-    _VIEWS = ("_law", "_law_state", "_reference", "_reference_sample")
+    _RECORDS = ("_law", "_law_state", "_reference", "_reference_sample")  # compiled: remade, not copied
 
     def __getstate__(self) -> dict[str, Any]:
         """The controller without its compiled records (for ``copy.deepcopy`` and pickle; :meth:`__setstate__`)."""
-        return {key: value for key, value in self.__dict__.items() if key not in self._VIEWS}
+        return {key: value for key, value in self.__dict__.items() if key not in self._RECORDS}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         """Restore a copied or unpickled controller and remake its records on its own arrays and robot."""
