@@ -164,3 +164,19 @@ def test_version_and_help_name_exit_codes_and_files() -> None:
         assert f"\n  {code}" in text, code
     for name in ("log.npz", "metrics.json", "replay.html", "summary.json", "results.parquet", "step_timing.json"):
         assert name in text, name
+
+
+def test_a_task_the_arm_cannot_span_is_one_line_and_writes_nothing(tmp_path: Path) -> None:
+    from test_config import planar_urdf
+
+    config = short_config(tmp_path)
+    data = yaml.safe_load(config.read_text())
+    data["robot"] = {"urdf": str(planar_urdf(tmp_path, 4)), "ee_frame": "ee", "task": "xyz", "q0": [0.3, 0.4, 0.5, 0.6]}
+    data["reference"]["setpoints"] = [[1.0, 1.0, 0.0]]
+    data["disturbances"] = []
+    config.write_text(yaml.safe_dump(data))
+    out = tmp_path / "out"
+    result = nsppc("run", str(config), "--out", str(out))
+    assert result.returncode == 1 and result.stderr.count("\n") == 1, result.stderr
+    assert result.stderr.startswith("nsppc: error: robot.task: task 'xyz' cannot be spanned by planar4")
+    assert "task row(s) z cannot move" in result.stderr and not out.exists()

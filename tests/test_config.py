@@ -179,3 +179,36 @@ def test_fps_above_the_control_rate_is_lowered_to_it() -> None:
     data["output"] = {"fps": 240}
     assert parse(data).output.fps == 100.0  # type: ignore[attr-defined]
     assert parse(with_changes("output.fps", 60)).output.fps == 60.0  # type: ignore[attr-defined]
+
+
+def planar_urdf(tmp_path: Path, joints: int) -> Path:
+    """A planar arm of ``joints`` revolute joints about z, links 0.5 m along x, tip frame ``ee``."""
+    inertia = '<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/>'
+    parts = ['<?xml version="1.0"?>', f'<robot name="planar{joints}">', '<link name="base"/>']
+    for i in range(joints):
+        parent = "base" if i == 0 else f"link{i - 1}"
+        parts += [
+            f'<joint name="joint{i}" type="revolute"><parent link="{parent}"/><child link="link{i}"/>',
+            f'<origin xyz="{0.0 if i == 0 else 0.5} 0 0"/><axis xyz="0 0 1"/>',
+            '<limit lower="-3.1" upper="3.1" effort="100" velocity="10"/></joint>',
+            f'<link name="link{i}"><inertial><origin xyz="0.25 0 0"/><mass value="1.0"/>{inertia}</inertial></link>',
+        ]
+    parts += [f'<joint name="tip" type="fixed"><parent link="link{joints - 1}"/><child link="ee"/>']
+    parts += ['<origin xyz="0.5 0 0"/></joint>', '<link name="ee"/>', "</robot>"]
+    path = tmp_path / f"planar{joints}.urdf"
+    path.write_text("\n".join(parts) + "\n")
+    return path
+
+
+def test_a_task_the_arm_cannot_span_is_an_error_before_the_run(tmp_path: Path) -> None:
+    robot = {"urdf": str(planar_urdf(tmp_path, 4)), "ee_frame": "ee", "task": "xyz", "q0": [0.3, 0.4, 0.5, 0.6]}
+    data = {"robot": robot, "reference": {"setpoints": [[1.0, 1.0, 0.0], [0.8, 1.2, 0.1]]}}
+    message = (
+        r"robot.task: task 'xyz' cannot be spanned by planar4: J has rank 2 < 3 at the start posture and the set "
+        r"points \(2 postures\), so task row\(s\) z cannot move \(direction \[0.0, 0.0, [-]?1.0\]"
+    )
+    with pytest.raises(ConfigError, match=message):
+        build_scenario(parse(data))  # type: ignore[arg-type]
+    robot["task"] = "xy"  # the same arm on the task it spans builds
+    data["reference"] = {"setpoints": [[1.0, 1.0]]}
+    assert build_scenario(parse(data)).robot.task == "xy"  # type: ignore[arg-type]

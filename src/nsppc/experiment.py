@@ -27,6 +27,7 @@ from nsppc.errors import ConfigError, FunnelError, NsppcError, RobotModelError
 from nsppc.metrics import RunMetrics, compute_metrics
 from nsppc.metrics_series import task_errors
 from nsppc.model.robot import Robot, as_task
+from nsppc.model.span import check_task_span
 from nsppc.outdir import prepare_output_dir
 from nsppc.sim.contacts import contact_json
 from nsppc.sim.disturbances import Disturbance, JointTorque, PointForce, Window, Windows
@@ -206,6 +207,10 @@ def build_scenario(config: ExperimentConfig) -> Scenario:
     task_position0 = robot.task_position(q0)
     plan = reference.plan(0.0, task_position0, rotation0 if robot.task == "pose" else None)
     del position0
+    try:
+        check_task_span(robot, q0, rc.points)  # before the reachability check: a row that cannot move makes IK fail
+    except RobotModelError as error:
+        raise ConfigError(f"robot.task: {error}") from None
     _check_reachable(config, robot, plan, q0)
     _check_rho0(config, robot, plan, q0)
 
