@@ -33,6 +33,8 @@ from nsppc.errors import (
 from nsppc.model.robot import Robot, Terms
 
 if TYPE_CHECKING:
+    from nsppc import sim as sim
+    from nsppc.sim.simlog import SimLog
     from nsppc.viz.replay import ReplayError, export_html
 
 try:
@@ -42,11 +44,15 @@ except _metadata.PackageNotFoundError:  # pragma: no cover - a source tree on sy
 
 
 def __getattr__(name: str) -> Any:
-    """Import the replay (meshcat, about 0.25 s) only when it is used."""
+    """Import the replay (meshcat, about 0.25 s) and the simulator (``nsppc.sim``, ``nsppc.SimLog``) when used."""
     if name in ("export_html", "ReplayError"):
         from nsppc.viz import replay
 
         return getattr(replay, name)
+    if name in ("sim", "SimLog"):
+        import nsppc.sim.simulator  # and with it nsppc.sim.disturbances, .simlog, ...: nsppc.sim.simulator.Simulator
+
+        return nsppc.sim if name == "sim" else nsppc.sim.simlog.SimLog
     raise AttributeError(f"module 'nsppc' has no attribute {name!r}")
 
 
@@ -70,6 +76,7 @@ __all__ = [
     "Robot",
     "RobotModelError",
     "Setpoints",
+    "SimLog",
     "SimulationDiverged",
     "SimulationError",
     "SingularityDamping",
