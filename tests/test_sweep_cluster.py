@@ -125,3 +125,18 @@ def test_a_task_whose_worker_dies_still_gives_its_row(tmp_path: Path, scheduler:
         cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
     assert marker.exists()  # a worker died
     assert [row["status"] for row in result.rows] == ["ok", "ok"]
+
+
+def test_the_local_cluster_is_on_loopback_without_profiler_and_closed_after() -> None:
+    import dask.config
+
+    from nsppc.sweep.engine import dask_client
+
+    with dask_client(workers=1) as client:
+        workers = client.scheduler_info()["workers"]
+        assert len(workers) == 1 and all(address.startswith("tcp://127.0.0.1:") for address in workers)
+        assert client.scheduler.address.startswith("tcp://127.0.0.1:")
+        profiled = client.run(lambda: dask.config.get("distributed.worker.profile.enabled"))
+        assert list(profiled.values()) == [False]
+        cluster = client.cluster
+    assert cluster.status.name == "closed"

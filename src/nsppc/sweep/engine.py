@@ -1,9 +1,9 @@
 """Running a sweep's experiments on Dask distributed: the cluster, the submission, the collection of rows.
 
 By default :func:`dask_client` starts a ``LocalCluster`` on this machine (one single-threaded worker process per
-core, bound to 127.0.0.1, no dashboard) and always closes it, also on an error or an interrupt; with a scheduler
-address it connects to an existing cluster instead (whose workers must see the same files: the URDFs and, with
-``--keep-logs``, the output folder).
+core, bound to 127.0.0.1, no dashboard, no profiler) and always closes it, also on an error or an interrupt;
+with a scheduler address it connects to an existing cluster instead (whose workers must see the same files: the
+URDFs and, with ``--keep-logs``, the output folder).
 
 :func:`execute` submits one task per experiment (:func:`nsppc.sweep.task.run_task`) with ``retries`` and
 collects each row as it finishes. A task whose worker dies is rescheduled by Dask on another worker; one that
@@ -31,6 +31,9 @@ Task = Callable[..., dict[str, Any]]
 
 #: Environment of the local workers: one thread each for the numerical libraries (one worker per core).
 _WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+#: Dask settings of the local workers: no statistical profiler (its thread samples every 10 ms and takes the GIL
+#: from the run; see ``benchmarks/SWEEP.md``).
+_WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
 
 
 def _distributed() -> Any:
@@ -51,10 +54,10 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     Raises:
         NsppcError: The scheduler cannot be reached, or the local cluster cannot start.
     """
-    dask = _distributed()
+    distributed = _distributed()
     if scheduler is not None:
         try:
-            client = dask.Client(scheduler, timeout="10s")
+            client = distributed.Client(scheduler, timeout="10s")
         except (OSError, TimeoutError, ValueError) as error:
             raise NsppcError(f"--scheduler {scheduler}: cannot connect to a Dask scheduler ({error})") from None
         try:
@@ -62,20 +65,23 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
         finally:
             client.close()
         return
+    import dask.config
+
     try:
-        cluster = dask.LocalCluster(
-            n_workers=workers or os.cpu_count() or 1,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-            env=_WORKER_ENV,
-        )
+        with dask.config.set(_WORKER_CONFIG):  # the worker processes take the config of their start
+            cluster = distributed.LocalCluster(
+                n_workers=workers or os.cpu_count() or 1,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+                env=_WORKER_ENV,
+            )
     except (OSError, TimeoutError) as error:
         raise NsppcError(f"cannot start a local Dask cluster: {error}") from None
     try:
-        client = dask.Client(cluster)
+        client = distributed.Client(cluster)
         try:
             yield client
         finally:
