@@ -136,3 +136,27 @@ def test_many_holds_are_drawn_as_the_twelve_largest(planar: Robot, tmp_path: Pat
     check_pngs(tmp_path, [name for name in PLOT_FILES if name != "observer.png"], paths)
     width, _ = Image.open(tmp_path / "hold_errors.png").size
     assert width == round((1.0 + 2.6 * 12) * 110)
+
+
+def test_holds_and_set_points_are_numbered_from_0_as_in_metrics(
+    planar: Robot, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from matplotlib.text import Text
+
+    from nsppc.viz import plots
+
+    texts: set[str] = set()
+    save = plots._save
+
+    def keep_texts(fig: object, path: Path) -> Path:
+        texts.update(t.get_text() for t in fig.findobj(Text))  # type: ignore[attr-defined]
+        return save(fig, path)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(plots, "_save", keep_texts)
+    plan = planar_plan(planar)
+    log = make_log(planar, plan, 120, tau_hat=True)
+    plot_run(planar, plan, log, FunnelSpec(), tmp_path)
+    plot_comparison({"ppc": (planar, plan, log)}, FunnelSpec(), tmp_path / "cmp.png", title="c")
+    holds = {t.split(" (")[0] for t in texts if t.startswith("hold ")}
+    assert holds == {"hold 0", "hold 1", "hold 2"}, sorted(texts)
+    assert {"0", "1", "2"} <= texts and "3" not in texts  # the set points' labels on the path

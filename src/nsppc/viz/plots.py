@@ -139,7 +139,7 @@ def _plot_phase(data: RunData, path: Path, title: str) -> Path:
         points = np.array([data.plan.sample(float(start)).position[:2] for start, _ in holds])
         ax.plot(points[:, 0], points[:, 1], "*", color="C1", markersize=11, linestyle="none", label="set points")
         for i, point in enumerate(points[:_MAX_LEGEND_HOLDS]):
-            ax.annotate(str(i + 1), point, textcoords="offset points", xytext=(6, 6), fontsize=8)
+            ax.annotate(str(i), point, textcoords="offset points", xytext=(6, 6), fontsize=8)
     elif len(data.t):
         times = data.t[uniform_indices(len(data.t), PATH_BUCKETS)]
         desired = np.array([data.plan.sample(float(ti)).position[:2] for ti in times])
@@ -206,7 +206,7 @@ def _plot_hold_errors(data: RunData, path: Path, title: str) -> Path:
             ax.grid(True, alpha=0.3)
             ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3))
             if i == 0:
-                ax.set_title(f"hold {hold.index + 1} (t = {hold.start:.3g} s)", fontsize=9)
+                ax.set_title(f"hold {hold.index} (t = {hold.start:.3g} s)", fontsize=9)
             if j == 0:
                 ax.set_ylabel(f"{name} [{unit}]")
             if i == m - 1:
@@ -249,7 +249,7 @@ def _plot_null_deflection(data: RunData, path: Path, title: str) -> Path:
     for hold in data.holds:
         values = deflection(data.robot, log.q[hold.first : hold.end])
         idx = envelope_indices(values, _HOLD_BUCKETS)
-        ax.plot(data.t[hold.first + idx] - hold.start, values[idx], linewidth=1.0, label=f"hold {hold.index + 1}")
+        ax.plot(data.t[hold.first + idx] - hold.start, values[idx], linewidth=1.0, label=f"hold {hold.index}")
     if data.holds:
         if len(data.holds) <= _MAX_LEGEND_HOLDS:
             ax.legend(loc="best", fontsize=8, ncol=max(1, len(data.holds) // 8))
@@ -390,7 +390,7 @@ def plot_comparison(
             if i == m - 1:
                 ax.set_xlabel("t − hold start [s]")
         if hold_count:
-            axes[0][j].set_title(f"hold {j + 1}" + ("" if reached[j] else " (not reached)"), fontsize=9)
+            axes[0][j].set_title(f"hold {j}" + ("" if reached[j] else " (not reached)"), fontsize=9)
     handles = [
         axes[0][0].plot([], [], color=f"C{c % 10}", linewidth=1.5, label=name)[0] for c, (name, _) in enumerate(datas)
     ]
