@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import os
+import secrets
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -145,6 +146,7 @@ def execute(
     """
     wait = _distributed().wait
     swept = {field.name: field.type for field in table.schema}
+    run = secrets.token_hex(4)  # keys of this sweep only: another client's sweep of the same ids is its own
     futures: dict[Any, Experiment] = {}
     for experiment in experiments:
         keep = None if keep_root is None else str(keep_root / experiment.id)
@@ -153,7 +155,7 @@ def execute(
             experiment.id,
             experiment.config,
             keep,
-            key=f"nsppc-sweep-{experiment.id}",
+            key=f"nsppc-sweep-{experiment.id}-{run}",
             pure=False,
             retries=retries,
         )
@@ -165,7 +167,8 @@ def execute(
                 done, pending = wait(pending, timeout=1.0, return_when="FIRST_COMPLETED")
             except TimeoutError:
                 done = set()
-            rows = [_row(future, futures[future], swept) for future in done]
+            # A future cancelled from outside (the cluster restarted) leaves no row: --resume runs it again.
+            rows = [_row(future, futures[future], swept) for future in done if future.status != "cancelled"]
             for row in rows:
                 table.add(row)
                 progress.count(str(row["status"]))
