@@ -180,3 +180,23 @@ def test_a_task_the_arm_cannot_span_is_one_line_and_writes_nothing(tmp_path: Pat
     assert result.returncode == 1 and result.stderr.count("\n") == 1, result.stderr
     assert result.stderr.startswith("nsppc: error: robot.task: task 'xyz' cannot be spanned by planar4")
     assert "task row(s) z cannot move" in result.stderr and not out.exists()
+
+
+def test_info_lists_examples_joints_and_frames(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    from nsppc.cli import main
+
+    assert main(["info"]) == 0
+    assert "panda" in capsys.readouterr().out
+    assert main(["info", str(ROOT / "urdf/planar3/planar3.urdf")]) == 0
+    out = capsys.readouterr().out
+    assert "nq 3" in out and "joint1: revolute, q[0] [-3.142, 3.142] rad, effort 5000 N m" in out
+    assert "body frames (ee_frame, a force's link): base, link1, link2, link3, ee" in out
+    assert main(["info", "kinova"]) == 0
+    assert "continuous, q[0], effort 40 N m (q0 takes its cos and sin: 2 numbers)" in capsys.readouterr().out
+    for target, message in [
+        (str(tmp_path), "is a directory"),
+        ("pandaa", "unknown example robot 'pandaa' (did you mean 'panda'?)"),
+    ]:
+        assert main(["info", target]) == 1
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err, err

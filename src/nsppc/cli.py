@@ -1,4 +1,4 @@
-"""The ``nsppc`` command line: ``nsppc run CONFIG``, ``nsppc bench`` (``--robustness``, ``--speed``), ``nsppc sweep``.
+"""The ``nsppc`` command line: ``run CONFIG``, ``bench`` (``--robustness``, ``--speed``), ``sweep``, ``info``.
 
 Errors of the library (bad config, bad URDF, ...) print one line on stderr and exit with status 1; a run that
 diverges writes its partial log and metrics, says so in one line, and exits with status 3; an interrupt exits
@@ -130,6 +130,17 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _info(args: argparse.Namespace) -> int:
+    from nsppc.model.info import describe, example_names
+
+    if args.robot is None:
+        print(f"example robots (robot.example): {', '.join(example_names())}")
+        print("nsppc info URDF|EXAMPLE lists a robot's joints and frames")
+    else:
+        print(describe(args.robot))
+    return 0
+
+
 def _jobs(text: str) -> int:
     try:
         value = int(text)
@@ -164,6 +175,7 @@ files written:
           (--robustness: runs/<scenario>/<fault>/<controller>/, summary.json, summary.md;
           --speed: step_timing.json, step_timing.md)
   sweep   DIR/results.parquet, DIR/report.md (with --keep-logs DIR/runs/<id>/)
+  info    nothing (prints a robot's joints and frames)
 """
 
 
@@ -223,6 +235,14 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--resume", action="store_true", help="run only the experiments missing from DIR's table")
     sweep.add_argument("--keep-logs", action="store_true", help="write each run's log and plots to DIR/runs/<id>/")
     sweep.set_defaults(handler=_sweep)
+    info = commands.add_parser(
+        "info",
+        help="list the example robots, or a robot's joints and frames",
+        description="Without ROBOT, list the example robots; with a URDF file or an example name, list its joints "
+        "(kind, index in q0, limits, effort) and frames (the names robot.ee_frame and a force's link take).",
+    )
+    info.add_argument("robot", nargs="?", help="a URDF file or an example-robot-data name (e.g. panda)")
+    info.set_defaults(handler=_info)
     return parser
 
 
