@@ -31,3 +31,13 @@ def test_every_name_the_readme_mentions_exists_after_import_nsppc() -> None:
     code = "import nsppc" + lookups
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
+
+
+def test_every_path_the_readme_points_at_is_in_the_repository() -> None:
+    links = re.findall(r"\]\(([^)#]+)\)", README)
+    quoted = re.findall(r"`((?:\.\./|docs/|benchmarks/|configs/|scripts/|urdf/|src/)[\w./-]+)`", README)
+    paths = [p for p in links if not p.startswith(("http://", "https://"))] + quoted
+    assert "docs/derivation.md" in paths
+    missing = [p for p in paths if not any(c in p for c in "<*") and "__pycache__" not in p and not (ROOT / p).exists()]
+    outside = [p for p in paths if not (ROOT / p).resolve().is_relative_to(ROOT)]
+    assert missing == [] and outside == [], (missing, outside)
