@@ -48,8 +48,13 @@ def _number(value: Any) -> float | None:
     return float(value)
 
 
+def _show(value: Any) -> str:
+    """A swept value for the report: numbers to 4 significant digits (the table has them in full)."""
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
 def _settings(row: dict[str, Any], keys: Sequence[str]) -> str:
-    parts = [f"{key} = {row.get(key)}" for key in keys]
+    parts = [f"{key} = {_show(row.get(key))}" for key in keys]
     return ", ".join([f"controller {row.get('controller')}", *parts])
 
 
