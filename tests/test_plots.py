@@ -160,3 +160,31 @@ def test_holds_and_set_points_are_numbered_from_0_as_in_metrics(
     holds = {t.split(" (")[0] for t in texts if t.startswith("hold ")}
     assert holds == {"hold 0", "hold 1", "hold 2"}, sorted(texts)
     assert {"0", "1", "2"} <= texts and "3" not in texts  # the set points' labels on the path
+
+
+def test_a_prismatic_joint_effort_is_labelled_in_newtons(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from matplotlib.text import Text
+
+    from nsppc.viz import plots
+
+    robot = Robot.from_example("panda", task="xyz", locked_joints=[])  # the two fingers are prismatic
+    q = np.append(PANDA_READY, [0.02, 0.02])
+    steps, n = 20, robot.nv
+    qs = q + np.outer(np.linspace(0.0, 0.05, steps), np.ones(n))  # a small move, so that every axis has a range
+    x = np.array([robot.task_position(qk) for qk in qs])
+    zeros = np.zeros((steps, n))
+    log = SimLog(
+        t=DT * np.arange(steps, dtype=float), q=qs, v=zeros, tau=zeros, tau_cmd=zeros,
+        tau_d=zeros, x=x, saturated=np.zeros(steps, dtype=bool), diagnostics={}, meta={"dt": DT}, diverged=None,
+    )  # fmt: skip
+    plan = Setpoints([x[-1]], move_time=0.05, hold_time=0.1).plan(0.0, x[0], None)
+    texts: set[str] = set()
+    save = plots._save
+
+    def keep_texts(fig: object, path: Path) -> Path:
+        texts.update(t.get_text() for t in fig.findobj(Text))  # type: ignore[attr-defined]
+        return save(fig, path)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(plots, "_save", keep_texts)
+    plot_run(robot, plan, log, FunnelSpec(), tmp_path)
+    assert "τ panda_joint1 [N m]" in texts and "τ panda_finger_joint1 [N]" in texts, sorted(texts)

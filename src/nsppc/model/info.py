@@ -14,10 +14,18 @@ import pinocchio as pin
 from nsppc.errors import URDFError
 from nsppc.model.loading import EXAMPLE_DEFAULTS, load_example, load_urdf
 
-__all__ = ["describe", "example_names"]
+__all__ = ["describe", "effort_unit", "example_names"]
 
 #: Pinocchio's joint kinds by the start of their short name, as a URDF would call them.
 _KINDS = (("JointModelRUB", "continuous"), ("JointModelR", "revolute"), ("JointModelP", "prismatic"))
+
+
+def effort_unit(model: pin.Model, index: int) -> str:
+    """The unit of the effort (torque or force) at velocity index ``index``: ``"N"`` if prismatic, else ``"N m"``."""
+    for joint in list(model.joints)[1:]:
+        if joint.idx_v <= index < joint.idx_v + joint.nv:
+            return "N" if joint.shortname().startswith("JointModelP") else "N m"
+    raise IndexError(f"velocity index {index} is not in 0..{model.nv - 1}")
 
 
 def example_names() -> list[str]:

@@ -23,6 +23,7 @@ from nsppc.atomic import atomic_write_bytes
 from nsppc.control.funnel import FunnelSpec
 from nsppc.control.reference import Plan
 from nsppc.metrics_series import deflection, position_rows
+from nsppc.model.info import effort_unit
 from nsppc.model.robot import Robot
 from nsppc.sim.simlog import SimLog
 from nsppc.viz.decimate import envelope_indices, uniform_indices
@@ -235,8 +236,8 @@ def _plot_torques(data: RunData, path: Path, title: str) -> Path:
                 ax.legend(loc="upper right", fontsize=8)
         else:
             _empty_note(ax)
-        label = names[j] if j < len(names) else f"joint {j + 1}"
-        ax.set_ylabel(f"τ {label} [N m]", fontsize=8)
+        label = names[j] if j < len(names) else f"joint {j}"
+        ax.set_ylabel(f"τ {label} [{effort_unit(robot.model, j)}]", fontsize=8)  # N for a prismatic joint
         ax.grid(True, alpha=0.3)
     axes[-1][0].set_xlabel("t [s]")
     return _save(fig, path)
