@@ -7,6 +7,7 @@ resumed by running only the missing rows; a task whose worker process dies still
 from __future__ import annotations
 
 import functools
+import json
 import logging
 import os
 import sys
@@ -102,6 +103,22 @@ def test_resume_after_an_interrupt_runs_only_the_missing_rows(tmp_path: Path, sc
     final = pq.read_table(out / "results.parquet").to_pylist()
     assert sorted(row["id"] for row in final) == sorted(all_ids)
     assert all(row["status"] == "ok" for row in final)
+
+
+def test_the_robustness_benchmark_runs_on_the_cluster_as_in_one_process(tmp_path: Path, scheduler: str) -> None:
+    from nsppc.bench.robustness import RobustnessScenario, run_robustness
+    from test_robustness import tiny_config
+
+    scenarios = [RobustnessScenario("tiny", tiny_config(tmp_path, "tiny"), ())]
+    options: dict[str, Any] = {"setpoints": 1, "scenarios": scenarios, "families": ["delay"], "controllers": ["ppc"]}
+    assert run_robustness(tmp_path / "dask", scheduler=scheduler, **options) == 0
+    assert run_robustness(tmp_path / "here", **options) == 0
+
+    def runs(folder: str) -> list[dict[str, Any]]:
+        loaded = json.loads((tmp_path / folder / "summary.json").read_text())["runs"]
+        return [{k: v for k, v in run.items() if k not in ("wall_time_s", "timings_s")} for run in loaded]
+
+    assert len(runs("dask")) == 2 and runs("dask") == runs("here")
 
 
 def kill_worker_once(marker: str, experiment_id: str, config: Any, keep_dir: str | None) -> dict[str, Any]:

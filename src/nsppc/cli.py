@@ -82,10 +82,12 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    if args.speed and (args.robustness or args.step or args.jobs != 1 or args.quick or args.resume):
+    if args.speed and (args.robustness or args.step or args.jobs != 1 or args.quick or args.resume or args.scheduler):
         raise NsppcError("--speed takes only --out")
     if not args.robustness and not args.speed and (args.step or args.jobs != 1):
         raise NsppcError("--step and --jobs belong to --robustness")
+    if not args.robustness and args.scheduler:
+        raise NsppcError("--scheduler belongs to --robustness")
     from nsppc.outdir import prepare_output_dir
 
     default = "out/speed" if args.speed else ("out/robustness" if args.robustness else "out/bench")
@@ -99,7 +101,9 @@ def _bench(args: argparse.Namespace) -> int:
         from nsppc.bench.robustness import EXTRA_SCENARIOS, SCENARIOS, run_robustness
 
         scenarios = (*SCENARIOS, *EXTRA_SCENARIOS) if args.step else SCENARIOS
-        return run_robustness(out, quick=args.quick, resume=args.resume, scenarios=scenarios, jobs=args.jobs)
+        return run_robustness(
+            out, quick=args.quick, resume=args.resume, scenarios=scenarios, jobs=args.jobs, scheduler=args.scheduler
+        )
     from nsppc.bench.compare import run_benchmark
 
     return run_benchmark(out, quick=args.quick, resume=args.resume)
@@ -219,8 +223,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--step", action="store_true", help="robustness: also run the paper's step scenario (paper_planar_step)"
     )
     bench.add_argument(
-        "--jobs", type=_jobs, default=1, help="robustness: runs simulated at once, in separate processes (default 1)"
+        "--jobs", type=_jobs, default=1, help="robustness: runs simulated at once, on a local Dask cluster (default 1)"
     )
+    bench.add_argument("--scheduler", help="robustness: run on the existing Dask cluster at this scheduler address")
     bench.set_defaults(handler=_bench)
     sweep = commands.add_parser(
         "sweep",

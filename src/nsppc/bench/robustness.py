@@ -30,7 +30,6 @@ import hashlib
 import json
 import sys
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -125,6 +124,7 @@ def run_robustness(
     controllers: Sequence[str] | None = None,
     seed: int = DEFAULT_SEED,
     jobs: int = 1,
+    scheduler: str | None = None,
 ) -> int:
     """Run every controller on every scenario under every fault, and write ``summary.json`` and ``summary.md``.
 
@@ -137,7 +137,9 @@ def run_robustness(
         families: Run only these fault families (keys of :data:`FAMILIES`); the nominal run always runs.
         controllers: Run only these of the benchmark's labels (default: all of ``nsppc.bench.compare.labels``).
         seed: Seed of the noise and of the random mass factors (>= 0).
-        jobs: Number of runs simulated at the same time, in separate processes (>= 1).
+        jobs: Number of runs simulated at the same time (>= 1): above 1, the worker processes of a local Dask
+            cluster (:mod:`nsppc.sweep.engine`).
+        scheduler: Address of an existing Dask scheduler to run on instead (its workers see the same files).
 
     Returns:
         The exit status: 0.
@@ -177,12 +179,15 @@ def run_robustness(
         else:
             todo.append((scenario, fault, name, folder, setpoints))
     print(f"robustness: {len(todo)} runs to do, {len(results)} done before", file=sys.stderr, flush=True)
-    if jobs == 1 or len(todo) <= 1:
+    if scheduler is None and (jobs == 1 or len(todo) <= 1):
         for task in todo:
             results[task[3]] = _run_one(task)
-    else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            for task, result in zip(todo, pool.map(_run_one, todo), strict=True):
+    elif todo:  # on the sweep engine's Dask cluster: a local one of `jobs` workers, or the one at `scheduler`
+        from nsppc.sweep.engine import dask_client
+
+        with dask_client(scheduler, None if scheduler is not None else jobs) as client:
+            futures = client.map(_run_one, todo, pure=False, retries=2)
+            for task, result in zip(todo, client.gather(futures), strict=True):
                 results[task[3]] = result
 
     runs = [
