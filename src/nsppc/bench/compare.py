@@ -80,12 +80,18 @@ def scenario_config(path: Path, label: str, setpoints: int | None) -> Experiment
 
 
 def _run_one(scenario: str, controller: str, path: Path, folder: Path, setpoints: int | None, resume: bool) -> BenchRun:
-    metrics_path = folder / "metrics.json"
+    metrics_path, stamp = folder / "metrics.json", folder / "bench_run.json"
+    wanted = {"setpoints": setpoints}  # what the run was: --resume keeps it only for the same benchmark
     if resume and metrics_path.is_file() and (folder / "log.npz").is_file():
-        print(f"  {scenario} / {controller}: done before, skipped (--resume)", file=sys.stderr)
-        return BenchRun(scenario, controller, folder, json.loads(metrics_path.read_text()))
+        done = json.loads(stamp.read_text()) if stamp.is_file() else None
+        if done == wanted:
+            print(f"  {scenario} / {controller}: done before, skipped (--resume)", file=sys.stderr)
+            return BenchRun(scenario, controller, folder, json.loads(metrics_path.read_text()))
+        before = "an older version" if done is None else f"setpoints {done.get('setpoints')}"
+        print(f"  {scenario} / {controller}: done before by {before}, run again (--resume)", file=sys.stderr)
     config = scenario_config(path, controller, setpoints)
     result = run_experiment(config, folder)
+    atomic_write_bytes(stamp, (json.dumps(wanted) + "\n").encode())
     m = result.metrics
     print(
         f"  {scenario} / {controller}: peak hold error {_fmt(m.peak_hold_error, 1e3)} mm, "
@@ -93,6 +99,17 @@ def _run_one(scenario: str, controller: str, path: Path, folder: Path, setpoints
         file=sys.stderr,
     )
     return BenchRun(scenario, controller, folder, json.loads(metrics_path.read_text()))
+
+
+def _summary_row(run: BenchRun) -> dict[str, Any]:
+    """A run's record in ``summary.json``: its metrics under its benchmark label.
+
+    ``controller`` is the label (for example ``ppc_config``); the metrics' own controller type is kept as
+    ``controller_type``.
+    """
+    metrics = {key: value for key, value in run.metrics.items() if key != "controller"}
+    head = {"scenario": run.scenario, "controller": run.controller, "controller_type": run.metrics.get("controller")}
+    return {**head, **metrics}
 
 
 def _fmt(value: Any, scale: float = 1.0, digits: int = 3) -> str:
@@ -183,7 +200,7 @@ def run_benchmark(
     command = "nsppc bench" + (f" (first {setpoints} set points of each scenario)" if setpoints is not None else "")
     summary = {
         "setpoints": setpoints,
-        "runs": [{"scenario": r.scenario, "controller": r.controller, **r.metrics} for r in runs],
+        "runs": [_summary_row(r) for r in runs],
     }
     atomic_write_bytes(out / "summary.json", (json.dumps(summary, indent=2, allow_nan=False) + "\n").encode())
     atomic_write_bytes(out / "summary.md", _summary_markdown(runs, command).encode())
