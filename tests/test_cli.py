@@ -192,7 +192,8 @@ def test_info_lists_examples_joints_and_frames(capsys: pytest.CaptureFixture[str
     assert "nq 3" in out and "joint1: revolute, q[0] [-3.142, 3.142] rad, effort 5000 N m" in out
     assert "body frames (ee_frame, a force's link): base, link1, link2, link3, ee" in out
     assert main(["info", "kinova"]) == 0
-    assert "continuous, q[0], effort 40 N m (q0 takes its cos and sin: 2 numbers)" in capsys.readouterr().out
+    kinova = capsys.readouterr().out
+    assert "continuous, q[0], effort 40 N m (2 numbers in q: cos θ, sin θ; or give q0 as nv angles)" in kinova
     for target, message in [
         (str(tmp_path), "is a directory"),
         ("pandaa", "unknown example robot 'pandaa' (did you mean 'panda'?)"),

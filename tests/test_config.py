@@ -212,3 +212,27 @@ def test_a_task_the_arm_cannot_span_is_an_error_before_the_run(tmp_path: Path) -
     robot["task"] = "xy"  # the same arm on the task it spans builds
     data["reference"] = {"setpoints": [[1.0, 1.0]]}
     assert build_scenario(parse(data)).robot.task == "xy"  # type: ignore[arg-type]
+
+
+def test_continuous_joints_take_one_angle_each_in_q0() -> None:
+    import numpy as np
+
+    from nsppc import Robot
+
+    angles = [0.3, 2.9, 1.0, 0.5, 2.0, 0.1]
+    robot = Robot.from_example("kinova", "j2s6s200_end_effector", "xyz")
+    q = robot.integrate(robot.neutral(), np.array(angles))
+    point = robot.task_position(q).tolist()
+    data = {
+        "robot": {"example": "kinova", "ee_frame": "j2s6s200_end_effector", "task": "xyz", "q0": angles},
+        "reference": {"setpoints": [point]},
+    }
+    scenario = build_scenario(parse(data))  # type: ignore[arg-type]
+    assert scenario.q0.shape == (9,) and np.allclose(scenario.q0[:2], [np.cos(0.3), np.sin(0.3)])
+    data["robot"]["q0"] = angles[:5]  # type: ignore[index]
+    message = (
+        r"robot.q0: expected 9 values or 6 \(one per joint\) for kinova, got 5; continuous joints \(two numbers each "
+        r"in q: cos, sin\): j2s6s200_joint_1, j2s6s200_joint_4, j2s6s200_joint_6"
+    )
+    with pytest.raises(ConfigError, match=message):
+        build_scenario(parse(data))  # type: ignore[arg-type]

@@ -14,7 +14,7 @@ import pinocchio as pin
 from nsppc.errors import URDFError
 from nsppc.model.loading import EXAMPLE_DEFAULTS, load_example, load_urdf
 
-__all__ = ["describe", "effort_unit", "example_names"]
+__all__ = ["continuous_joints", "describe", "effort_unit", "example_names"]
 
 #: Pinocchio's joint kinds by the start of their short name, as a URDF would call them.
 _KINDS = (("JointModelRUB", "continuous"), ("JointModelR", "revolute"), ("JointModelP", "prismatic"))
@@ -26,6 +26,12 @@ def effort_unit(model: pin.Model, index: int) -> str:
         if joint.idx_v <= index < joint.idx_v + joint.nv:
             return "N" if joint.shortname().startswith("JointModelP") else "N m"
     raise IndexError(f"velocity index {index} is not in 0..{model.nv - 1}")
+
+
+def continuous_joints(model: pin.Model) -> list[str]:
+    """The joints whose configuration is two numbers (cos θ, sin θ) for one velocity: URDF ``continuous`` joints."""
+    pairs = zip(list(model.joints)[1:], list(model.names)[1:], strict=True)
+    return [name for joint, name in pairs if joint.nq > joint.nv]
 
 
 def example_names() -> list[str]:
@@ -69,7 +75,7 @@ def describe(target: str) -> str:
         unit, force = ("m", "N") if kind == "prismatic" else ("rad", "N m")
         low, high = model.lowerPositionLimit[q], model.upperPositionLimit[q]
         limits = "" if kind == "continuous" else f" [{low:.4g}, {high:.4g}] {unit}"
-        extra = " (q0 takes its cos and sin: 2 numbers)" if joint.nq == 2 and joint.nv == 1 else ""
+        extra = " (2 numbers in q: cos θ, sin θ; or give q0 as nv angles)" if joint.nq > joint.nv else ""
         effort = model.effortLimit[joint.idx_v]
         lines.append(f"    {name}: {kind}, q[{q}]{limits}, effort {effort:.4g} {force}{extra}")
     bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
