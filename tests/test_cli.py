@@ -201,3 +201,23 @@ def test_info_lists_examples_joints_and_frames(capsys: pytest.CaptureFixture[str
         assert main(["info", target]) == 1
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and message in err, err
+
+
+def test_a_rerun_leaves_one_consistent_set_of_files(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    assert nsppc("run", str(short_config(tmp_path)), "--out", str(out)).returncode == 0
+    assert (out / "phase.png").is_file()
+    (out / "notes.txt").write_text("mine")
+    result = nsppc("run", str(short_config(tmp_path)), "--out", str(out), "--no-plots")
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["log.npz", "metrics.json", "notes.txt"]
+
+
+def test_earlier_metrics_go_first(tmp_path: Path) -> None:
+    from nsppc.outdir import remove_run_outputs
+
+    for name in ("log.npz", "metrics.json", "errors.png", "replay.html", "notes.txt"):
+        (tmp_path / name).write_text("old")
+    removed = remove_run_outputs(tmp_path)
+    assert removed[0].name == "metrics.json" and len(removed) == 4
+    assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]

@@ -29,7 +29,7 @@ from nsppc.metrics_series import task_errors
 from nsppc.model.info import continuous_joints
 from nsppc.model.robot import Robot, as_task
 from nsppc.model.span import check_task_span
-from nsppc.outdir import prepare_output_dir
+from nsppc.outdir import prepare_output_dir, remove_run_outputs
 from nsppc.sim.contacts import contact_json
 from nsppc.sim.disturbances import Disturbance, JointTorque, PointForce, Window, Windows
 from nsppc.sim.simlog import SimLog
@@ -335,6 +335,8 @@ def run_experiment(
     """Run an experiment and write ``log.npz``, ``metrics.json``, plots and ``replay.html`` into ``out_dir``.
 
     The log is saved in a thread while the figures and the replay are drawn (:func:`nsppc.viz.outputs.write_outputs`).
+    An earlier run's files in ``out_dir`` are removed once this run has simulated, before it writes
+    (:func:`nsppc.outdir.remove_run_outputs`), so the folder never mixes two runs.
 
     Args:
         config: The experiment.
@@ -360,6 +362,7 @@ def run_experiment(
     start = time.perf_counter()
     metrics, errors = _measure(scenario, log, wall)
     timings = {"simulation": wall, "metrics": time.perf_counter() - start}
+    remove_run_outputs(out_dir)  # one consistent set: no earlier run's plots beside this run's metrics
     files, output_timings = write_outputs(
         scenario,
         out_dir,

@@ -4,6 +4,7 @@
 that is missing) can be created, and a file can be written in it. It creates the folder when it is missing, so
 that a run that simulates for minutes does not find out at the end; when any check fails it removes what it
 created and raises :class:`~nsppc.errors.OutputError`, whose message names the folder and the reason.
+:func:`remove_run_outputs` clears an earlier run's files once the new run has simulated, before it writes.
 """
 
 from __future__ import annotations
@@ -14,7 +15,10 @@ from pathlib import Path
 
 from nsppc.errors import OutputError
 
-__all__ = ["prepare_output_dir"]
+__all__ = ["RUN_FILES", "prepare_output_dir", "remove_run_outputs"]
+
+#: The files ``nsppc run`` may write into its folder besides the figures of :data:`nsppc.viz.plots.PLOT_FILES`.
+RUN_FILES: tuple[str, ...] = ("metrics.json", "log.npz", "contact.png", "replay.html")
 
 
 def prepare_output_dir(out: str | os.PathLike[str], what: str = "output folder") -> Path:
@@ -59,3 +63,34 @@ def _remove(created: list[Path]) -> None:
             path.rmdir()
         except OSError:
             continue
+
+
+def remove_run_outputs(folder: Path) -> list[Path]:
+    """Remove what an earlier run left in ``folder``, so that the new run's files are never mixed with old ones.
+
+    ``metrics.json`` goes first: a run interrupted while it writes leaves new files and no metrics, never old
+    metrics beside a new log. Only the names a run writes (:data:`RUN_FILES` and the figures) are removed; other
+    files in the folder are left alone.
+
+    Args:
+        folder: The run's output folder.
+
+    Returns:
+        The files removed.
+
+    Raises:
+        OutputError: A file cannot be removed.
+    """
+    from nsppc.viz.plots import PLOT_FILES
+
+    removed = []
+    for name in (*RUN_FILES, *PLOT_FILES):
+        path = folder / name
+        try:
+            path.unlink()
+        except FileNotFoundError:
+            continue
+        except OSError as error:
+            raise OutputError(f"cannot remove the earlier run's {path}: {error.strerror or error}") from None
+        removed.append(path)
+    return removed
