@@ -41,3 +41,15 @@ def test_every_path_the_readme_points_at_is_in_the_repository() -> None:
     missing = [p for p in paths if not any(c in p for c in "<*") and "__pycache__" not in p and not (ROOT / p).exists()]
     outside = [p for p in paths if not (ROOT / p).resolve().is_relative_to(ROOT)]
     assert missing == [] and outside == [], (missing, outside)
+
+
+def test_docs_metrics_defines_every_entry_of_metrics_json() -> None:
+    import dataclasses
+
+    from nsppc.metrics import HoldMetrics, RunMetrics
+
+    text = (ROOT / "docs/metrics.md").read_text(encoding="utf-8")
+    keys = [f.name for f in dataclasses.fields(RunMetrics)] + [f.name for f in dataclasses.fields(HoldMetrics)]
+    keys += ["experiment", "contact", "warnings", "timings_s"]  # written beside them by run_experiment
+    assert [key for key in keys if f"`{key}`" not in text] == []
+    assert "docs/metrics.md" in README and "1 mm" in text
