@@ -221,3 +221,14 @@ def test_earlier_metrics_go_first(tmp_path: Path) -> None:
     removed = remove_run_outputs(tmp_path)
     assert removed[0].name == "metrics.json" and len(removed) == 4
     assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
+
+
+def test_the_progress_bar_says_what_follows_the_simulation(capsys: pytest.CaptureFixture[str]) -> None:
+    from nsppc.cli import ProgressBar
+
+    bar = ProgressBar("demo", width=4)
+    bar.enabled = True  # as on a terminal
+    for fraction in (0.0, 0.5, 1.0):
+        bar(fraction)
+    err = capsys.readouterr().err
+    assert err.endswith("100%\ndemo: simulated; computing the metrics, writing the outputs\n")

@@ -18,11 +18,12 @@ from nsppc.errors import NsppcError
 
 
 class ProgressBar:
-    """A one-line progress bar on stderr, drawn only when stderr is a terminal."""
+    """A one-line progress bar on stderr, drawn only when stderr is a terminal; at 100 % it says what comes next."""
 
-    def __init__(self, label: str, width: int = 40) -> None:
+    def __init__(self, label: str, width: int = 40, then: str = "computing the metrics, writing the outputs") -> None:
         self.label = label
         self.width = width
+        self.then = then
         self.enabled = sys.stderr.isatty()
         self._last = -1
 
@@ -37,7 +38,7 @@ class ProgressBar:
         filled = int(self.width * fraction)
         sys.stderr.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] {percent:3d}%")
         if fraction >= 1.0:
-            sys.stderr.write("\n")
+            sys.stderr.write(f"\n{self.label}: simulated; {self.then}\n" if self.then else "\n")
         sys.stderr.flush()
 
 
