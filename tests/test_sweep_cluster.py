@@ -121,6 +121,20 @@ def test_the_robustness_benchmark_runs_on_the_cluster_as_in_one_process(tmp_path
     assert len(runs("dask")) == 2 and runs("dask") == runs("here")
 
 
+def test_the_comparison_benchmark_runs_on_the_cluster_as_in_one_process(tmp_path: Path, scheduler: str) -> None:
+    from nsppc.bench.compare import run_benchmark
+
+    planar = (("paper_planar_step", "paper_planar_step.yaml"),)
+    assert run_benchmark(tmp_path / "dask", setpoints=1, scenarios=planar, scheduler=scheduler) == 0
+    assert run_benchmark(tmp_path / "here", setpoints=1, scenarios=planar) == 0
+
+    def runs(folder: str) -> list[dict[str, Any]]:
+        loaded = json.loads((tmp_path / folder / "summary.json").read_text())["runs"]
+        return [{k: v for k, v in run.items() if k not in ("wall_time_s", "timings_s")} for run in loaded]
+
+    assert len(runs("dask")) >= 5 and runs("dask") == runs("here")
+
+
 def kill_worker_once(marker: str, experiment_id: str, config: Any, keep_dir: str | None) -> dict[str, Any]:
     """The sweep's task, except that the first call kills its own worker process (as an OOM kill would)."""
     try:

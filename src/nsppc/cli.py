@@ -85,10 +85,8 @@ def _run(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     if args.speed and (args.robustness or args.step or args.jobs != 1 or args.quick or args.resume or args.scheduler):
         raise NsppcError("--speed takes only --out")
-    if not args.robustness and not args.speed and (args.step or args.jobs != 1):
-        raise NsppcError("--step and --jobs belong to --robustness")
-    if not args.robustness and args.scheduler:
-        raise NsppcError("--scheduler belongs to --robustness")
+    if not args.robustness and not args.speed and args.step:
+        raise NsppcError("--step belongs to --robustness")
     from nsppc.outdir import prepare_output_dir
 
     default = "out/speed" if args.speed else ("out/robustness" if args.robustness else "out/bench")
@@ -107,7 +105,7 @@ def _bench(args: argparse.Namespace) -> int:
         )
     from nsppc.bench.compare import run_benchmark
 
-    return run_benchmark(out, quick=args.quick, resume=args.resume)
+    return run_benchmark(out, quick=args.quick, resume=args.resume, jobs=args.jobs, scheduler=args.scheduler)
 
 
 def _sweep(args: argparse.Namespace) -> int:
@@ -224,9 +222,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--step", action="store_true", help="robustness: also run the paper's step scenario (paper_planar_step)"
     )
     bench.add_argument(
-        "--jobs", type=_jobs, default=1, help="robustness: runs simulated at once, on a local Dask cluster (default 1)"
+        "--jobs", type=_jobs, default=1, help="runs simulated at once, on a local Dask cluster (default 1)"
     )
-    bench.add_argument("--scheduler", help="robustness: run on the existing Dask cluster at this scheduler address")
+    bench.add_argument("--scheduler", help="run on the existing Dask cluster at this scheduler address")
     bench.set_defaults(handler=_bench)
     sweep = commands.add_parser(
         "sweep",

@@ -101,6 +101,11 @@ def _run_one(scenario: str, controller: str, path: Path, folder: Path, setpoints
     return BenchRun(scenario, controller, folder, json.loads(metrics_path.read_text()))
 
 
+def _run_task(task: tuple[str, str, Path, Path, int | None, bool]) -> BenchRun:
+    """:func:`_run_one` of one task tuple (what a Dask worker is handed)."""
+    return _run_one(*task)
+
+
 def _summary_row(run: BenchRun) -> dict[str, Any]:
     """A run's record in ``summary.json``: its metrics under its benchmark label.
 
@@ -168,6 +173,8 @@ def run_benchmark(
     resume: bool = False,
     setpoints: int | None = None,
     scenarios: tuple[tuple[str, str], ...] = SCENARIOS,
+    jobs: int = 1,
+    scheduler: str | None = None,
 ) -> int:
     """Run every controller on every scenario and write the summary.
 
@@ -177,6 +184,9 @@ def run_benchmark(
         resume: Skip runs whose log and metrics are already in ``out``.
         setpoints: Visit only this many set points (overrides ``quick``).
         scenarios: The (name, config file in ``configs/``) pairs to run.
+        jobs: Runs simulated at once: above 1, on a local Dask cluster of that many workers (the sweep engine,
+            :mod:`nsppc.sweep.engine`); 1 runs them one by one in this process.
+        scheduler: Address of an existing Dask scheduler to run on instead (its workers see the same files).
 
     Returns:
         The exit status: 0.
@@ -186,11 +196,20 @@ def run_benchmark(
     from nsppc.viz.plots import plot_comparison
 
     out.mkdir(parents=True, exist_ok=True)
-    runs: list[BenchRun] = []
+    tasks = [
+        (scenario, label, CONFIGS / file, out / "runs" / scenario / label, setpoints, resume)
+        for scenario, file in scenarios
+        for label in labels(load_config(CONFIGS / file))
+    ]
+    if scheduler is None and jobs == 1:
+        runs = [_run_one(*task) for task in tasks]
+    else:  # on the sweep engine's Dask cluster: a local one of `jobs` workers, or the one at `scheduler`
+        from nsppc.sweep.engine import dask_client
+
+        with dask_client(scheduler, None if scheduler is not None else jobs) as client:
+            runs = client.gather(client.map(_run_task, tasks, pure=False, retries=2))
     for scenario, file in scenarios:
         path = CONFIGS / file
-        for label in labels(load_config(path)):
-            runs.append(_run_one(scenario, label, path, out / "runs" / scenario / label, setpoints, resume))
         logs = {}
         built = build_scenario(scenario_config(path, "ppc", setpoints))  # the plan and funnel are the same for all
         for r in runs:
