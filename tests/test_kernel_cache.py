@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 from nsppc.control import kernel_cache
@@ -73,3 +76,30 @@ def test_the_notice_is_given_until_the_control_step_is_cached(tmp_path: Path) ->
     assert notice is not None and "compiling the control step, once" in notice and folder in notice
     (Path(folder) / "law.control_step-1.py311.nbi").write_bytes(b"index")  # as Numba leaves it after compiling
     assert ask() == (folder, None)
+
+
+def _import_with_locators(locators: str, tmp_path: Path) -> subprocess.CompletedProcess[str]:
+    code = (
+        "import numba.core.caching as caching\n"
+        f"caching.CacheImpl._locator_classes = {locators}\n"
+        "import numpy as np, numba, nsppc\n"
+        "from nsppc.control import kernel_cache, linalg\n"
+        "out = np.zeros(2)\n"
+        "linalg.mat_vec(np.eye(2), np.ones(2), out)\n"
+        "print(kernel_cache.CACHING, numba.config.CACHE_DIR, out.tolist())\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"} | {"TMPDIR": str(tmp_path)}
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env)
+
+
+def test_import_works_where_numba_has_no_cache_locator(tmp_path: Path) -> None:
+    result = _import_with_locators("[]", tmp_path)  # a read-only install, no writable home, nothing else
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split()[0] == "False" and result.stdout.endswith("[1.0, 1.0]\n")
+
+
+def test_the_cache_falls_back_to_the_temporary_directory(tmp_path: Path) -> None:
+    result = _import_with_locators("[caching.UserProvidedCacheLocator]", tmp_path)  # only NUMBA_CACHE_DIR's
+    assert result.returncode == 0, result.stderr
+    caching, folder = result.stdout.split()[:2]
+    assert caching == "True" and Path(folder).parent == tmp_path

@@ -12,7 +12,10 @@ every kernel module) is imported, before any kernel is loaded.
 from __future__ import annotations
 
 import hashlib
+import os
+import tempfile
 from pathlib import Path
+from typing import Any
 
 import numba
 
@@ -26,9 +29,35 @@ PACKAGE = Path(__file__).resolve().parents[1]
 KERNEL_MARKERS: tuple[str, ...] = ("@kernel", "numba.njit", "structref")
 
 
-@numba.njit(cache=True)
-def _probe() -> int:  # never called: its cache locator tells where this package's kernels are cached
+def _probe_source() -> int:  # never called: its cache locator tells where this package's kernels are cached
     return 0
+
+
+def _cached_probe() -> tuple[Any, bool]:
+    """The probe compiled with ``cache=True``, and whether Numba can cache at all.
+
+    Numba caches beside the sources (``__pycache__``) or in a user-wide folder; a read-only install with no
+    writable home has neither, and ``cache=True`` then raises at decoration ("no locator available"), which would
+    make ``import nsppc`` fail. Then the cache goes to a folder of the system's temporary directory
+    (``numba.config.CACHE_DIR``, as ``NUMBA_CACHE_DIR`` would set it), and if even that cannot hold it the kernels
+    are compiled in memory in every process (about 20 s each time; set ``NUMBA_CACHE_DIR`` to a writable folder).
+    """
+    try:
+        return numba.njit(cache=True)(_probe_source), True
+    except RuntimeError:  # no locator available
+        pass
+    user = os.getuid() if hasattr(os, "getuid") else "user"  # getpass.getuser() fails for a uid with no name
+    folder = Path(tempfile.gettempdir()) / f"nsppc-numba-cache-{user}"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        numba.config.CACHE_DIR = str(folder)  # type: ignore[attr-defined]  # (NUMBA_CACHE_DIR, read at import)
+        return numba.njit(cache=True)(_probe_source), True
+    except (OSError, RuntimeError):
+        return numba.njit(_probe_source), False
+
+
+_probe, CACHING = _cached_probe()
+"""Whether the kernels are cached on disk (``False``: no writable place for Numba's cache; they compile in memory)."""
 
 
 def kernel_sources(package: Path = PACKAGE) -> list[Path]:

@@ -21,10 +21,11 @@ from nsppc.control import kernel_cache
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
-#: Numba's ``njit`` as used throughout the package: cached on disk, no Python objects inside. The fast-math flags
+#: Numba's ``njit`` as used throughout the package: cached on disk (where Numba can: ``kernel_cache.CACHING``), no
+#: Python objects inside. The fast-math flags
 #: allow reassociating sums (so that dot products vectorise) and fused multiply-adds; they do not assume finite
 #: values (``inf`` and ``NaN`` keep their meaning: torque limits are ``inf`` when absent, NaN must propagate).
-kernel = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
+kernel = numba.njit(cache=kernel_cache.CACHING, nogil=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
 kernel_cache.refresh()  # before any kernel of the package is loaded from the cache
 
 
