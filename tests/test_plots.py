@@ -188,3 +188,26 @@ def test_a_prismatic_joint_effort_is_labelled_in_newtons(tmp_path: Path, monkeyp
     monkeypatch.setattr(plots, "_save", keep_texts)
     plot_run(robot, plan, log, FunnelSpec(), tmp_path)
     assert "τ panda_joint1 [N m]" in texts and "τ panda_finger_joint1 [N]" in texts, sorted(texts)
+
+
+def test_a_3d_path_is_drawn_in_three_planes(
+    planar: Robot, panda: Robot, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from nsppc.viz import plots
+
+    labels: dict[str, list[str]] = {}
+    save = plots._save
+
+    def keep_labels(fig: object, path: Path) -> Path:
+        axes = fig.axes  # type: ignore[attr-defined]
+        labels[path.parent.name + "/" + path.name] = [f"{ax.get_xlabel()}-{ax.get_ylabel()}" for ax in axes]
+        return save(fig, path)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(plots, "_save", keep_labels)
+    x0 = panda.task_position(PANDA_READY)
+    plan = Setpoints([x0 + [0.02, 0.0, 0.03]], move_time=0.2, hold_time=0.2).plan(0.0, x0, None)
+    plot_run(panda, plan, make_log(panda, plan, 60, tau_hat=False), FunnelSpec(), tmp_path / "panda")
+    plot_run(planar, planar_plan(planar), make_log(planar, planar_plan(planar), 60, tau_hat=False), FunnelSpec(),
+             tmp_path / "planar")  # fmt: skip
+    assert labels["panda/phase.png"] == ["x [m]-y [m]", "x [m]-z [m]", "y [m]-z [m]"]
+    assert labels["planar/phase.png"] == ["x [m]-y [m]"]

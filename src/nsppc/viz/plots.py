@@ -9,17 +9,13 @@ funnel's bounds (:mod:`nsppc.viz.plot_data`), so every peak and every step outsi
 
 from __future__ import annotations
 
-import io
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
-from nsppc.atomic import atomic_write_bytes
 from nsppc.control.funnel import FunnelSpec
 from nsppc.control.reference import Plan
 from nsppc.metrics_series import deflection, position_rows
@@ -27,6 +23,9 @@ from nsppc.model.info import effort_unit
 from nsppc.model.robot import Robot
 from nsppc.sim.simlog import SimLog
 from nsppc.viz.decimate import envelope_indices, uniform_indices
+from nsppc.viz.figure import empty_note as _empty_note
+from nsppc.viz.figure import figure as _figure
+from nsppc.viz.figure import save as _save
 from nsppc.viz.plot_data import PATH_BUCKETS, RUN_BUCKETS, Hold, RunData
 
 __all__ = ["PLOT_FILES", "plot_comparison", "plot_run"]
@@ -50,24 +49,11 @@ _HOLD_BUCKETS = 300
 _MAX_HOLD_COLUMNS = 12
 #: Holds named in the legend of ``null_deflection.png``.
 _MAX_LEGEND_HOLDS = 24
-_DPI = 110
-#: Figure margins and gaps between axes [in]: room for tick labels, axis labels and titles.
-_MARGIN_LEFT, _MARGIN_RIGHT, _MARGIN_BOTTOM, _MARGIN_TOP, _MARGIN_TOP_TITLE = 0.95, 0.2, 0.55, 0.3, 0.6
-_GAP_H, _GAP_W = 0.5, 0.75
 _HOLD_COLOR = "0.9"
 _BOUND_STYLE: dict[str, Any] = {"color": "k", "linestyle": "--", "linewidth": 0.9}
 
 
 # ---------------------------------------------------------------------------------------------------- helpers
-
-
-def _save(fig: Figure, path: Path) -> Path:
-    """Render ``fig`` to PNG in memory and write it atomically."""
-    FigureCanvasAgg(fig)
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=_DPI)
-    atomic_write_bytes(path, buffer.getvalue())
-    return path
 
 
 def _row_labels(robot: Robot) -> list[tuple[str, str]]:
@@ -96,60 +82,39 @@ def _shade_holds(ax: Axes, plan: Plan, t: FloatArray) -> None:
             ax.axvspan(start, min(stop, t_end), color=_HOLD_COLOR, zorder=0, linewidth=0)
 
 
-def _empty_note(ax: Axes, text: str = "no logged steps") -> None:
-    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", color="0.4")
-
-
-def _figure(rows: int, cols: int, width: float, height: float, title: str) -> tuple[Figure, list[list[Axes]]]:
-    """A figure of ``rows`` x ``cols`` axes with fixed margins [in] (a layout engine would draw it twice)."""
-    fig = Figure(figsize=(width, height))
-    top = _MARGIN_TOP_TITLE if title else _MARGIN_TOP
-    axes_h = (height - top - _MARGIN_BOTTOM - (rows - 1) * _GAP_H) / rows
-    axes_w = (width - _MARGIN_LEFT - _MARGIN_RIGHT - (cols - 1) * _GAP_W) / cols
-    fig.subplots_adjust(
-        left=_MARGIN_LEFT / width,
-        right=1.0 - _MARGIN_RIGHT / width,
-        bottom=_MARGIN_BOTTOM / height,
-        top=1.0 - top / height,
-        hspace=_GAP_H / max(axes_h, 0.1),
-        wspace=_GAP_W / max(axes_w, 0.1),
-    )
-    grid = fig.subplots(rows, cols, squeeze=False)
-    axes = [[grid[i][j] for j in range(cols)] for i in range(rows)]
-    if title:
-        fig.suptitle(title)
-    return fig, axes
-
-
 # ---------------------------------------------------------------------------------------------------- figures
 
 
 def _plot_phase(data: RunData, path: Path, title: str) -> Path:
-    fig, axes = _figure(1, 1, 6.0, 5.5, title)
-    ax = axes[0][0]
+    """The end-effector path: in the x–y plane, and for a 3-D position the x–z and y–z planes beside it."""
     x = data.path()
-    if len(x):
-        ax.plot(x[:, 0], x[:, 1], color="C0", linewidth=1.2, label="end effector")
-        ax.plot(x[0, 0], x[0, 1], "o", color="C2", markersize=7, label="start", zorder=5)
-        if data.log.diverged:
-            ax.plot(x[-1, 0], x[-1, 1], "x", color="C3", markersize=8, label="diverged")
-    else:
-        _empty_note(ax)
+    views = [(0, 1)] if position_rows(data.robot) < 3 else [(0, 1), (0, 2), (1, 2)]
+    fig, axes = _figure(1, len(views), 1.0 + 5.0 * len(views), 5.5, title)
     holds = data.plan.holds
-    if holds:
-        points = np.array([data.plan.sample(float(start)).position[:2] for start, _ in holds])
-        ax.plot(points[:, 0], points[:, 1], "*", color="C1", markersize=11, linestyle="none", label="set points")
-        for i, point in enumerate(points[:_MAX_LEGEND_HOLDS]):
-            ax.annotate(str(i), point, textcoords="offset points", xytext=(6, 6), fontsize=8)
-    elif len(data.t):
+    points = np.array([data.plan.sample(float(start)).position for start, _ in holds]) if holds else None
+    desired = None
+    if not holds and len(data.t):
         times = data.t[uniform_indices(len(data.t), PATH_BUCKETS)]
-        desired = np.array([data.plan.sample(float(ti)).position[:2] for ti in times])
-        ax.plot(desired[:, 0], desired[:, 1], "--", color="C1", linewidth=1.0, label="reference")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+        desired = np.array([data.plan.sample(float(ti)).position for ti in times])
+    for ax, (a, b) in zip(axes[0], views, strict=True):
+        if len(x):
+            ax.plot(x[:, a], x[:, b], color="C0", linewidth=1.2, label="end effector")
+            ax.plot(x[0, a], x[0, b], "o", color="C2", markersize=7, label="start", zorder=5)
+            if data.log.diverged:
+                ax.plot(x[-1, a], x[-1, b], "x", color="C3", markersize=8, label="diverged")
+        else:
+            _empty_note(ax)
+        if points is not None:
+            ax.plot(points[:, a], points[:, b], "*", color="C1", markersize=11, linestyle="none", label="set points")
+            for i, point in enumerate(points[:_MAX_LEGEND_HOLDS]):
+                ax.annotate(str(i), (point[a], point[b]), textcoords="offset points", xytext=(6, 6), fontsize=8)
+        elif desired is not None:
+            ax.plot(desired[:, a], desired[:, b], "--", color="C1", linewidth=1.0, label="reference")
+        ax.set_xlabel(f"{'xyz'[a]} [m]")
+        ax.set_ylabel(f"{'xyz'[b]} [m]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+    axes[0][0].legend(loc="best", fontsize=8)
     return _save(fig, path)
 
 
@@ -298,7 +263,7 @@ def plot_run(
 ) -> list[Path]:
     """Draw the figures of one run into ``out_dir`` (created if missing).
 
-    Files: ``phase.png`` (end-effector path in the x–y plane, set points and start; Fig. 4), ``errors.png``
+    Files: ``phase.png`` (end-effector path in the x–y plane, and x–z, y–z for a 3-D position; Fig. 4), ``errors.png``
     (each error row against time with the funnel bounds, holds shaded; Figs. 5–6), ``hold_errors.png`` (the
     errors of each hold zoomed in, with the bounds), ``torques.png`` (applied joint torques, saturated steps
     marked; Fig. 7), ``null_deflection.png`` (``‖q − q(hold start)‖`` during each hold) and, when the log has
