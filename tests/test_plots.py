@@ -211,3 +211,21 @@ def test_a_3d_path_is_drawn_in_three_planes(
              tmp_path / "planar")  # fmt: skip
     assert labels["panda/phase.png"] == ["x [m]-y [m]", "x [m]-z [m]", "y [m]-z [m]"]
     assert labels["planar/phase.png"] == ["x [m]-y [m]"]
+
+
+def test_the_observer_figure_says_what_its_estimate_should_match(
+    planar: Robot, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from nsppc.viz import plots
+
+    titles: dict[str, str] = {}
+    save = plots._save
+
+    def keep_titles(fig: object, path: Path) -> Path:
+        titles[path.name] = fig.axes[0].get_title()  # type: ignore[attr-defined]
+        return save(fig, path)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(plots, "_save", keep_titles)
+    plan = planar_plan(planar)
+    plot_run(planar, plan, make_log(planar, plan, 60, tau_hat=True), FunnelSpec(), tmp_path)
+    assert "task-space effect" in titles["observer.png"] and "null-space part" in titles["observer.png"]

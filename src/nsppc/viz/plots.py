@@ -244,6 +244,8 @@ def _plot_observer(data: RunData, path: Path, title: str) -> Path:
             _empty_note(ax)
         ax.set_ylabel(f"{name} [{unit}]")
         ax.grid(True, alpha=0.3)
+    note = "the disturbance's task-space effect, the only part of τ̂ the controller uses (its null-space part is "
+    axes[0][0].set_title(note + "yielded to, not estimated: docs/metrics.md)", fontsize=8)
     axes[-1][0].set_xlabel("t [s]")
     return _save(fig, path)
 
