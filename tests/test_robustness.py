@@ -331,7 +331,9 @@ def test_robustness_rejects_unknown_families(tmp_path: Path) -> None:
 def test_cli_has_the_robustness_flag(capsys: pytest.CaptureFixture[str]) -> None:
     args = build_parser().parse_args(["bench", "--robustness", "--quick", "--resume", "--jobs", "2"])
     assert (args.robustness, args.quick, args.resume, args.jobs, args.out) == (True, True, True, 2, None)
-    assert main(["bench", "--jobs", "2"]) == 1
-    assert "--step and --jobs belong to --robustness" in capsys.readouterr().err
+    assert main(["bench", "--step"]) == 1  # --jobs and --scheduler serve the comparison too, --step does not
+    assert "--step belongs to --robustness" in capsys.readouterr().err
+    assert main(["bench", "--speed", "--jobs", "2"]) == 1
+    assert "--speed takes only --out" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         build_parser().parse_args(["bench", "--robustness", "--jobs", "0"])
