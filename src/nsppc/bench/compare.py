@@ -15,13 +15,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from nsppc.assets import configs_dir
 from nsppc.atomic import atomic_write_bytes
 from nsppc.config import ControllerConfig, ExperimentConfig, ReferenceConfig, load_config
 from nsppc.control.protocol import controller_type
 from nsppc.experiment import build_scenario, run_experiment
 from nsppc.sim.simlog import SimLog
 
-CONFIGS = Path(__file__).resolve().parents[3] / "configs"
+#: The shipped configs (the checkout's ``configs/``, or the copy installed with the package).
+CONFIGS = configs_dir()
 
 #: The scenarios: (name, config file). Every controller of CONTROLLERS runs each of them.
 SCENARIOS: tuple[tuple[str, str], ...] = (

@@ -11,17 +11,16 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
+from nsppc.assets import configs_dir
 from nsppc.bench.force_timing import first_cycle, run_seconds
 from nsppc.config import load_config
 from nsppc.experiment import build_scenario
 
 __all__ = ["ENGINE_SCENARIOS", "EngineTiming", "engine_table", "time_engines"]
 
-ROOT = Path(__file__).resolve().parents[3]
 #: The shipped scenarios timed on both engines (configs/<name>.yaml): a point force, RK4 at 0.25 ms.
 ENGINE_SCENARIOS = ("panda_push", "paper_planar_force")
 
@@ -64,7 +63,7 @@ def time_engines(name: str, repeats: int = 3, duration: float | None = None) -> 
     """
     if repeats < 1:
         raise ValueError(f"time_engines: repeats must be >= 1, got {repeats}")
-    config = load_config(ROOT / "configs" / f"{name}.yaml")
+    config = load_config(configs_dir() / f"{name}.yaml")
     configs = {
         engine: dataclasses.replace(config, simulation=dataclasses.replace(config.simulation, engine=engine))
         for engine in ("pinocchio", "mujoco")

@@ -14,10 +14,10 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
+from nsppc.assets import configs_dir
 from nsppc.config import ExperimentConfig, load_config
 from nsppc.experiment import Scenario, build_scenario
 
@@ -31,7 +31,6 @@ __all__ = [
     "without_point_forces",
 ]
 
-ROOT = Path(__file__).resolve().parents[3]
 #: The shipped PPC scenarios with a point force on a link (configs/<name>.yaml).
 FORCE_SCENARIOS = ("panda_push", "panda_pose", "paper_planar_force")
 #: Control periods simulated before the timed runs (loads the compiled kernels the runs use).
@@ -117,7 +116,7 @@ def time_force_scenario(name: str, repeats: int = 3, duration: float | None = No
     """
     if repeats < 1:
         raise ValueError(f"time_force_scenario: repeats must be >= 1, got {repeats}")
-    config = load_config(ROOT / "configs" / f"{name}.yaml")
+    config = load_config(configs_dir() / f"{name}.yaml")
     free = without_point_forces(config)
     scenario = build_scenario(config)
     simulator = scenario.simulator

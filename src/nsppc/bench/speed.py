@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from nsppc.assets import configs_dir, urdf_dir
 from nsppc.atomic import atomic_write_bytes
 from nsppc.bench.engine_timing import ENGINE_SCENARIOS, engine_table, time_engines
 from nsppc.bench.floors import floor_calls, pinocchio_calls
@@ -50,7 +51,6 @@ from nsppc.errors import NsppcWarning
 from nsppc.model.robot import Robot
 from nsppc.sim.simulator import Simulator
 
-ROOT = Path(__file__).resolve().parents[3]
 #: Calls per block when the reference calls and the loop steps alternate.
 _BLOCK = 50
 PANDA_READY = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
@@ -130,7 +130,7 @@ def chain_urdf(n: int) -> str:
 
 
 def _cases(folder: Path) -> list[tuple[str, Robot, np.ndarray[Any, Any]]]:
-    planar = Robot.from_urdf(ROOT / "urdf/planar3/planar3.urdf", "ee", "xy", gravity=[0.0, -9.81, 0.0])
+    planar = Robot.from_urdf(urdf_dir() / "planar3/planar3.urdf", "ee", "xy", gravity=[0.0, -9.81, 0.0])
     cases = [("planar3", planar, planar.solve_ik([0.4, 2.0], [0.5, 1.3, 1.3]))]
     for task in ("xyz", "pose"):
         cases.append(("panda", Robot.from_example("panda", task=task), np.array(PANDA_READY)))
@@ -232,7 +232,7 @@ def time_paper_run(repeats: int = 7) -> dict[str, float]:
     if repeats < 1:
         raise ValueError(f"time_paper_run: repeats must be >= 1, got {repeats}")
     start = time.perf_counter()
-    config = load_config(ROOT / "configs/paper_planar_step.yaml")
+    config = load_config(configs_dir() / "paper_planar_step.yaml")
     with tempfile.TemporaryDirectory() as folder:
         result = run_experiment(config, Path(folder))
     total = time.perf_counter() - start
@@ -368,7 +368,7 @@ def _first_step_times() -> dict[str, float]:
     import subprocess
     import sys
 
-    code = _FIRST_STEP.format(urdf=str(ROOT / "urdf/planar3/planar3.urdf"))
+    code = _FIRST_STEP.format(urdf=str(urdf_dir() / "planar3/planar3.urdf"))
     times = []
     with tempfile.TemporaryDirectory() as cache:
         environment = {**os.environ, "NUMBA_CACHE_DIR": cache}
