@@ -314,13 +314,38 @@ def test_tiny_robustness_run_writes_the_summary_and_resumes(tmp_path: Path) -> N
     assert "### Model error" not in text  # only the families asked for
 
     stamps = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/*/*")}
-    assert len(stamps) == 2 * len(runs)
+    assert len(stamps) == 3 * len(runs)  # log.npz, metrics.json and bench_run.json
     assert (
         run_robustness(out, setpoints=1, scenarios=scenarios, families=["delay"], controllers=["ppc"], resume=True) == 0
     )
     assert all(p.stat().st_mtime_ns == stamp for p, stamp in stamps.items())
     assert json.loads((out / "summary.json").read_text())["runs"] == runs
     assert (out / "summary.md").read_text() == text
+
+
+def test_resume_reruns_the_runs_of_another_robustness_benchmark(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scenarios = [RobustnessScenario("tiny", tiny_config(tmp_path, "tiny"), ())]
+    out = tmp_path / "out"
+
+    def run(setpoints: int, seed: int = 0) -> dict[str, Any]:
+        assert run_robustness(out, setpoints=setpoints, scenarios=scenarios, families=[], controllers=["ppc"],
+                              seed=seed, resume=True) == 0
+        return json.loads((out / "summary.json").read_text())
+
+    assert [len(r["holds"]) for r in run(1)["runs"]] == [1]  # a quick benchmark (here: one set point) ...
+    capsys.readouterr()
+    summary = run(2)  # ... resumed as a longer one runs again
+    assert summary["setpoints"] == 2 and [len(r["holds"]) for r in summary["runs"]] == [2]
+    assert "tiny / nominal / ppc: done before by setpoints 1, seed 0, run again" in capsys.readouterr().err
+    metrics = out / "runs/tiny/nominal/ppc/metrics.json"
+    stamp = metrics.stat().st_mtime_ns
+    assert run(2)["runs"] == summary["runs"] and metrics.stat().st_mtime_ns == stamp  # the same: skipped
+    assert "done before, skipped (--resume)" in capsys.readouterr().err
+    run(2, seed=1)  # another seed: run again
+    assert metrics.stat().st_mtime_ns != stamp
+    assert json.loads((metrics.parent / "bench_run.json").read_text()) == {"setpoints": 2, "seed": 1}
 
 
 def test_robustness_rejects_unknown_families(tmp_path: Path) -> None:

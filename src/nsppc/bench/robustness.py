@@ -67,15 +67,31 @@ def variant_config(
     return dataclasses.replace(config, name=f"{scenario.name}-{fault.key}")
 
 
-def _done(folder: Path) -> bool:
-    return (folder / "metrics.json").is_file() and (folder / "log.npz").is_file()
+#: The file of a run's folder that says what the run was (its ``_stamp``): ``--resume`` keeps a run only if it
+#: was run with the same set points and seed.
+RUN_STAMP = "bench_run.json"
+_Task = tuple[RobustnessScenario, Fault, str, Path, int | None, int]
 
 
-def _run_one(task: tuple[RobustnessScenario, Fault, str, Path, int | None]) -> tuple[float, dict[str, Any]]:
+def _stamp(setpoints: int | None, seed: int) -> dict[str, Any]:
+    return {"setpoints": setpoints, "seed": seed}
+
+
+def _done_before(folder: Path) -> dict[str, Any] | None:
+    """What a finished run in ``folder`` was (its stamp), ``{}`` for a run from before stamps, ``None`` if none."""
+    if not ((folder / "metrics.json").is_file() and (folder / "log.npz").is_file()):
+        return None
+    stamp = folder / RUN_STAMP
+    return json.loads(stamp.read_text()) if stamp.is_file() else {}
+
+
+def _run_one(task: _Task) -> tuple[float, dict[str, Any]]:
     """Run one variant (in this or another process); returns its control period [s] and its metrics."""
-    scenario, fault, controller, folder, setpoints = task
+    scenario, fault, controller, folder, setpoints, seed = task
     config = variant_config(scenario, fault, controller, setpoints)
+    (folder / RUN_STAMP).unlink(missing_ok=True)  # an interrupted rerun must not keep the earlier run's stamp
     result = run_experiment(config, folder, plots=False, html=False)
+    atomic_write_bytes(folder / RUN_STAMP, (json.dumps(_stamp(setpoints, seed)) + "\n").encode())
     metrics: dict[str, Any] = json.loads((folder / "metrics.json").read_text())
     m = result.metrics
     print(
@@ -131,7 +147,8 @@ def run_robustness(
     Args:
         out: Output folder.
         quick: Visit only the first two set points of each scenario.
-        resume: Skip runs whose log and metrics are already in ``out``.
+        resume: Skip runs whose log and metrics are already in ``out`` from a run with the same set points and
+            seed (their ``bench_run.json``); runs of another benchmark (a ``--quick`` one, another seed) run again.
         setpoints: Visit only this many set points (overrides ``quick``).
         scenarios: The scenarios.
         families: Run only these fault families (keys of :data:`FAMILIES`); the nominal run always runs.
@@ -170,14 +187,19 @@ def run_robustness(
                 planned.append((scenario, fault, name, out / "runs" / scenario.name / fault.key / name))
 
     results: dict[Path, tuple[float, dict[str, Any]]] = {}
-    todo: list[tuple[RobustnessScenario, Fault, str, Path, int | None]] = []
+    todo: list[_Task] = []
+    wanted = _stamp(setpoints, seed)
     for scenario, fault, name, folder in planned:
-        if resume and _done(folder):
+        done = _done_before(folder) if resume else None
+        if done == wanted:
             dt = variant_config(scenario, fault, name, setpoints).simulation.dt
             results[folder] = (dt, json.loads((folder / "metrics.json").read_text()))
             print(f"  {scenario.name} / {fault.key} / {name}: done before, skipped (--resume)", file=sys.stderr)
-        else:
-            todo.append((scenario, fault, name, folder, setpoints))
+            continue
+        if done is not None:
+            before = ", ".join(f"{key} {value}" for key, value in done.items()) or "an older version"
+            print(f"  {scenario.name} / {fault.key} / {name}: done before by {before}, run again", file=sys.stderr)
+        todo.append((scenario, fault, name, folder, setpoints, seed))
     print(f"robustness: {len(todo)} runs to do, {len(results)} done before", file=sys.stderr, flush=True)
     if scheduler is None and (jobs == 1 or len(todo) <= 1):
         for task in todo:
