@@ -224,3 +224,18 @@ def test_ppc_compute_names_the_shapes(planar: Robot) -> None:
     with pytest.raises(ControllerError, match=r"measured v must have shape \(3,\) for planar3, got \(2,\)"):
         controller.compute(0.001, q, np.zeros(2))
     assert np.all(np.isfinite(controller.compute(0.001, list(q), [0.0, 0.0, 0.0]).tau))
+
+
+@pytest.mark.parametrize("name", ["ppc", *sorted(BASELINES)])
+def test_compute_takes_lists_and_names_the_shapes(planar: Robot, name: str) -> None:
+    q = planar_start(planar)
+    as_lists, as_arrays = (build(name, planar, Setpoints(np.array([[0.3, 2.1]]))) for _ in range(2))
+    for controller in (as_lists, as_arrays):
+        controller.reset(0.0, q, np.zeros(3))
+    for t in (0.0, 0.001, 0.002):
+        tau = as_lists.compute(t, q.tolist(), [0.1, 0.0, -0.1]).tau
+        assert np.array_equal(tau, as_arrays.compute(t, q, np.array([0.1, 0.0, -0.1])).tau)
+    with pytest.raises(ControllerError, match=r"measured q must have shape \(3,\) for planar3, got \(2,\)"):
+        as_lists.compute(0.003, q.tolist()[:2], [0.0] * 3)
+    with pytest.raises(ControllerError, match=r"measured v must have shape \(3,\) for planar3, got \(4,\)"):
+        as_lists.compute(0.003, q.tolist(), [0.0] * 4)

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from nsppc.control.nullspace import Decomposition, SingularityDamping
-from nsppc.control.protocol import check_measured_state
+from nsppc.control.protocol import measured_state
 from nsppc.control.reference import Plan, Reference
 from nsppc.control.task import TaskError, task_error
 from nsppc.errors import ControllerError
@@ -88,18 +88,29 @@ def plan_from(robot: Robot, reference: Reference, t: float, terms: Terms) -> Pla
 
 
 def measured(
-    controller: str, robot: Robot, plan: Plan | None, t: float, q: FloatArray, v: FloatArray
-) -> tuple[Terms, TaskError]:
-    """The terms and the task error of a measured state: what every baseline's ``compute`` starts with.
+    controller: str, robot: Robot, plan: Plan | None, t: float, q: Any, v: Any
+) -> tuple[FloatArray, FloatArray, Terms, TaskError]:
+    """The measured state as arrays, its terms and its task error: what every baseline's ``compute`` starts with.
+
+    Args:
+        controller: The controller's class name, for the message.
+        robot: The controller's robot.
+        plan: The controller's plan (``None`` before reset).
+        t: Time of the measurement [s].
+        q: Measured configuration, any sequence of ``nq`` numbers [rad or m].
+        v: Measured velocity, any sequence of ``nv`` numbers [rad/s or m/s].
+
+    Returns:
+        ``(q, v, terms, error)``, with ``q`` and ``v`` as float arrays (:func:`~nsppc.control.protocol.measured_state`).
 
     Raises:
-        ControllerError: ``controller`` was not reset, or the measured state is not finite.
+        ControllerError: ``controller`` was not reset, or the measured state has the wrong shape or is not finite.
     """
     if plan is None:
         raise ControllerError(f"{controller}.compute called before reset")
-    check_measured_state(q, v, t)
+    q, v = measured_state(robot, q, v, t)
     terms = robot.terms(q, v)
-    return terms, task_error(terms, plan.sample(t))
+    return q, v, terms, task_error(terms, plan.sample(t))
 
 
 def posture_gains(

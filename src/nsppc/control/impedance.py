@@ -90,7 +90,7 @@ class ImpedanceController:
         Raises:
             ControllerError: Not reset, ``t`` before the reference starts, or the measured state is not finite.
         """
-        terms, err = measured("ImpedanceController", self.robot, self.plan, t, q, v)
+        q, v, terms, err = measured("ImpedanceController", self.robot, self.plan, t, q, v)
         p = self.params
         self.clock.advance(t)
         dec = self.basis.decompose(terms.M, terms.Minv, terms.C + terms.C.T, err.J, err.Jdot, terms.v)

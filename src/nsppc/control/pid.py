@@ -128,7 +128,7 @@ class PIDTaskController:
         Raises:
             ControllerError: Not reset, ``t`` before the reference starts, or the measured state is not finite.
         """
-        terms, err = measured("PIDTaskController", self.robot, self.plan, t, q, v)
+        q, v, terms, err = measured("PIDTaskController", self.robot, self.plan, t, q, v)
         if self.clock.advance(t):
             self.integral = np.zeros(self.robot.task_dim)  # the integral restarts at each new set point
         elif self._t_previous is not None:
@@ -273,7 +273,7 @@ class PIDJointController:
         Raises:
             ControllerError: Not reset, ``t`` before the reference starts, or the measured state is not finite.
         """
-        terms, err = measured("PIDJointController", self.robot, self.plan, t, q, v)
+        q, v, terms, err = measured("PIDJointController", self.robot, self.plan, t, q, v)
         started = self.clock.advance(t)
         q_ref, v_ref = self.joint_reference(t, self.clock.segment)
         q_error = self.robot.difference(q, q_ref)
