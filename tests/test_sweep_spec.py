@@ -104,6 +104,25 @@ def test_every_bad_key_path_and_value_is_one_line_with_the_loaders_hint(tmp_path
     assert len(bad.value.lines) == 2
 
 
+def test_sweep_and_base_files_are_read_as_yaml_1_2_with_unique_keys(tmp_path: Path) -> None:
+    write_sweep(tmp_path)
+    base = tmp_path / "base.yaml"
+    base.write_text(base.read_text() + "simulation:\n  dt: 1e-3\n")  # YAML 1.1 (PyYAML) reads 1e-3 as a string
+    file = tmp_path / "sweep.yaml"
+    file.write_text("base: base.yaml\ngrid:\n  simulation.physics_dt: [1e-4, 2.5e-4]\n")
+    spec, experiments = prepare(file)
+    assert spec.grid == {"simulation.physics_dt": (1e-4, 2.5e-4)}
+    assert [e.config.simulation.physics_dt for e in experiments] == [1e-4, 2.5e-4]
+    assert all(e.config.simulation.dt == 1e-3 for e in experiments)
+    file.write_text("base: base.yaml\nseed: 1\ngrid:\n  controller.k1: [5, 10]\nseed: 2\n")
+    with pytest.raises(SweepSpecError, match=r"sweep\.yaml: duplicate key 'seed' at line 5 \(first at line 2\)"):
+        load_spec(file)
+    file.write_text("base: base.yaml\ngrid:\n  controller.k1: [5, 10]\n")
+    base.write_text(base.read_text() + "simulation:\n  seed: 3\n")
+    with pytest.raises(SweepSpecError, match=r"base\.yaml: duplicate key 'simulation'"):
+        load_spec(file)
+
+
 def test_the_cli_stops_on_a_bad_key_before_any_cluster_starts(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -24,8 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from nsppc.config.load import read_yaml
 from nsppc.errors import ConfigError, did_you_mean, list_choices
 
 __all__ = ["RandomDraw", "SweepSpec", "SweepSpecError", "load_spec"]
@@ -90,13 +89,25 @@ class SweepSpec:
 
 
 def _read_yaml(path: Path, what: str) -> Any:
+    """A sweep file or base config as YAML 1.2 (``1e-3`` is a number; a duplicate key is an error), as configs are.
+
+    Raises:
+        SweepSpecError: The file is missing, a directory or unreadable, or :func:`nsppc.config.load.read_yaml`
+            refuses it (invalid YAML, a tag that would build an object, a duplicate key).
+    """
+    if path.is_dir():
+        raise SweepSpecError([f"{what} {path} is a directory, expected a YAML file"])
     if not path.is_file():
         raise SweepSpecError([f"{what} not found: {path}"])
     try:
-        return yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as error:
         first = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise SweepSpecError([f"{path}: cannot read {what}: {first}"]) from None
+    try:
+        return read_yaml(text, path)
+    except ConfigError as error:
+        raise SweepSpecError([str(error)]) from None
 
 
 def _grid(raw: Any, errors: list[str]) -> dict[str, tuple[Any, ...]]:
