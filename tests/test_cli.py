@@ -116,7 +116,10 @@ def test_bad_fps_and_directories_fail_before_the_run(tmp_path: Path) -> None:
     assert not out.exists()
 
 
-@pytest.mark.parametrize("command", [["run", "CONFIG"], ["bench", "--quick"], ["bench", "--robustness", "--quick"]])
+@pytest.mark.parametrize(
+    "command", [["run", "CONFIG"], ["bench", "--quick"], ["bench", "--robustness", "--quick"], ["sweep", "SWEEP"]],
+    ids=" ".join,
+)
 @pytest.mark.parametrize(
     ("out", "message"),
     [
@@ -131,7 +134,10 @@ def test_bad_out_is_one_line_before_anything_runs(tmp_path: Path, command: list[
 
     file = tmp_path / "a_file"
     file.write_text("keep me")
-    args = [str(short_config(tmp_path)) if a == "CONFIG" else a for a in command]
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text("base: short.yaml\ngrid:\n  controller.k1: [5, 10]\n")
+    files = {"CONFIG": str(short_config(tmp_path)), "SWEEP": str(sweep)}
+    args = [files.get(a, a) for a in command]
     before = sorted(p.name for p in tmp_path.iterdir())
     result = nsppc(*args, "--out", out.replace("FILE", str(file)), "--no-plots" if command[0] == "run" else "--resume")
     assert result.returncode == 1, result.stderr

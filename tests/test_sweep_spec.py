@@ -153,6 +153,7 @@ def test_a_base_config_that_cannot_be_built_stops_the_cli_before_any_cluster_sta
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("nsppc: error: experiment ")
     assert lines[0].endswith("(ppc, controller.k1 = 5): robot.q_guess: expected 3 values for planar3, got 2")
+    assert not (tmp_path / "out").exists()  # the folder it had made is removed
 
 
 def test_the_table_keeps_rows_across_flushes_and_loads_them_back(tmp_path: Path) -> None:

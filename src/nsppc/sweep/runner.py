@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from nsppc.errors import NsppcError
+from nsppc.outdir import prepare_output_dir
 from nsppc.sweep.engine import Task, dask_client, execute
 from nsppc.sweep.expand import Experiment, expand
 from nsppc.sweep.progress import SweepProgress
@@ -85,10 +86,14 @@ def _check_builds(experiments: list[Experiment]) -> None:
 
 
 def _check_out(out: Path, resume: bool) -> Path:
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise NsppcError(f"--out {out}: cannot create the folder ({error.strerror})") from None
+    """The table's path in ``out``, once ``out`` is known to be a folder files can be written in (created if missing).
+
+    Raises:
+        OutputError: ``out`` or a parent is a file, it cannot be created, or it is not writable
+            (:func:`nsppc.outdir.prepare_output_dir`; nothing is left behind).
+        NsppcError: A table is there already and ``resume`` is not set.
+    """
+    prepare_output_dir(out, "--out")
     results = out / RESULTS
     if results.exists() and not resume:
         raise NsppcError(f"{results} exists: pass --resume to run only its missing rows, or choose another --out")
@@ -133,10 +138,16 @@ def run_sweep(
     if workers is not None and scheduler is not None:
         raise NsppcError("--workers sizes the local cluster; an existing cluster (--scheduler) has its own workers")
     spec, experiments = prepare(spec_path)
+    created = not out.exists()
     table = ResultTable(_check_out(out, resume), build_schema(_swept_values(spec)))
     done_before = table.load() if resume else set()
     todo = [e for e in experiments if e.id not in done_before]
-    _check_builds(todo)
+    try:
+        _check_builds(todo)
+    except NsppcError:
+        if created:
+            out.rmdir()  # the folder this call made, still empty: a sweep stopped before it ran leaves nothing
+        raise
     progress = SweepProgress(len(todo), len(experiments) - len(todo), stream)
     if todo:
         with dask_client(scheduler, workers) as client:
