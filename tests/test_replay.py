@@ -223,7 +223,7 @@ def test_title_names_the_run_and_the_force(planar_html: Path) -> None:
     title = re.search(r"<title>(.*?)</title>", planar_html.read_text(encoding="utf-8"))
     assert title is not None
     assert title.group(1).startswith("planar3 replay - gravity-compensation - 1.5 s")
-    assert "force 1 on link2: 60 N peak" in title.group(1)
+    assert "force 0 on link2: 60 N peak" in title.group(1)
     assert re.search(r"arrows [0-9.e-]+ m/N", title.group(1))
 
 
@@ -300,7 +300,7 @@ def test_panda_replay(panda: Robot, panda_log: SimLog, panda_force: PointForce, 
     assert external_urls(page) == []
     meshes = [c for c in commands(page) if c["type"] == "set_object" and "/visuals/" in c["path"]]
     assert len(meshes) == panda.visual_model.ngeoms
-    assert "force 1 on panda_link4: 15 N peak" in page
+    assert "force 0 on panda_link4: 15 N peak" in page
 
 
 def test_robot_without_visual_geometry_gets_a_skeleton(planar: Robot, planar_log: SimLog, tmp_path: Path) -> None:

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from nsppc.model.robot import Robot
+from nsppc.sim.disturbances import PointForce
 from nsppc.sim.simlog import SimLog
 from nsppc.viz.errors import ReplayError
 from nsppc.viz.scene import SceneBuilder, arrow_pose, camera_position, frames_at, setpoint_positions
@@ -63,3 +64,10 @@ def test_camera_looks_from_the_direction_at_a_distance_that_frames_the_radius() 
     position = np.array(camera_position(2.0, (0.0, 0.0, 1.0)))  # from above, in meshcat's y-up camera frame
     np.testing.assert_allclose(position[[0, 2]], [0.0, 0.0], atol=1e-12)
     assert position[1] == pytest.approx(1.25 * 2.0 / math.sin(math.radians(37.5)))
+
+
+def test_force_captions_number_the_forces_from_0(planar: Robot) -> None:
+    log = log_of(planar, np.arange(0.0, 1.0, 0.01))
+    builder = SceneBuilder(None, planar, log, frames_at(log, 10.0))
+    zero = [PointForce(link, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) for link in ("link2", "link3")]
+    assert builder.forces(zero) == ["force 0 on link2: 0 N", "force 1 on link3: 0 N"]

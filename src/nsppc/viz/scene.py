@@ -200,12 +200,12 @@ class SceneBuilder:
             node.set_transform(mtf.translation_matrix(position))
 
     def forces(self, forces: Sequence[PointForce]) -> list[str]:
-        """An arrow per force, shown while it acts; returns one caption per force for the title."""
+        """An arrow per force, shown while it acts; returns one caption per force for the title, numbered from 0."""
         if not forces:
             return []
         peak = max(float(np.linalg.norm(np.asarray(f.force, dtype=float))) for f in forces)
         if peak == 0.0:
-            return [f"force {i + 1} on {f.link}: 0 N" for i, f in enumerate(forces)]
+            return [f"force {i} on {f.link}: 0 N" for i, f in enumerate(forces)]
         scale = _ARROW_FRACTION * self.radius() / peak  # [m/N]
         shaft_radius = 0.012 * self.radius()
         material = mg.MeshLambertMaterial(color=_COLOR_ARROW)
@@ -218,7 +218,7 @@ class SceneBuilder:
             scales = np.array([force.window.scale(float(t)) for t in self.frames.times])
             active = (scales > 0.0) & (magnitude > 0.0)
             largest = magnitude * float(scales.max(initial=0.0))
-            captions.append(f"force {i + 1} on {force.link}: {largest:.3g} N peak")
+            captions.append(f"force {i} on {force.link}: {largest:.3g} N peak")
             if not active.any():
                 continue
             path = f"{_ROOT}/forces/{i}"
