@@ -197,7 +197,7 @@ def test_invalid_params_name_the_field(params_type: type, field: str, value: flo
 
 
 def test_posture_of_the_wrong_length_is_refused(planar: Robot) -> None:
-    with pytest.raises(ControllerError, match="posture must have 3"):
+    with pytest.raises(ControllerError, match=r"^posture: expected 3 values for planar3, got 2$"):
         PIDTaskController(planar, Setpoints(np.array([[0.3, 2.1]])), PIDTaskParams(posture=(0.0, 1.0)))
 
 

@@ -236,3 +236,33 @@ def test_continuous_joints_take_one_angle_each_in_q0() -> None:
     )
     with pytest.raises(ConfigError, match=message):
         build_scenario(parse(data))  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("controller", ["ppc", "pid_task", "impedance"])
+def test_continuous_joints_take_one_angle_each_in_the_posture(controller: str) -> None:
+    import numpy as np
+
+    from nsppc import Robot
+
+    angles = [0.3, 2.9, 1.0, 0.5, 2.0, 0.1]
+    robot = Robot.from_example("kinova", "j2s6s200_end_effector", "xyz")
+    q = robot.integrate(robot.neutral(), np.array(angles))
+    posture = [0.2, 2.8, 1.1, 0.4, 2.1, -0.2]  # nv angles for nq = 9 numbers
+    data = {
+        "robot": {"example": "kinova", "ee_frame": "j2s6s200_end_effector", "task": "xyz", "q0": angles},
+        "controller": {"type": controller, "posture": posture},
+        "reference": {"setpoints": [robot.task_position(q).tolist()]},
+    }
+    scenario = build_scenario(parse(data))  # type: ignore[arg-type]
+    scenario.controller.reset(0.0, scenario.q0, np.zeros(robot.nv))
+    wanted = robot.integrate(robot.neutral(), np.array(posture))
+    assert scenario.controller.posture.shape == (9,)  # type: ignore[attr-defined]
+    np.testing.assert_allclose(scenario.controller.posture, wanted, atol=1e-15)  # type: ignore[attr-defined]
+    np.testing.assert_allclose(scenario.controller.posture[:2], [np.cos(0.2), np.sin(0.2)])  # type: ignore[attr-defined]
+    data["controller"]["posture"] = posture[:5]  # type: ignore[index]
+    message = (
+        r"^controller: posture: expected 9 values or 6 \(one per joint\) for kinova, got 5; continuous joints "
+        r"\(two numbers each in q: cos, sin\): j2s6s200_joint_1, j2s6s200_joint_4, j2s6s200_joint_6$"
+    )
+    with pytest.raises(ConfigError, match=message):
+        build_scenario(parse(data))  # type: ignore[arg-type]

@@ -26,7 +26,7 @@ from nsppc.control.reference import Plan, Setpoints
 from nsppc.errors import ConfigError, FunnelError, NsppcError, RobotModelError
 from nsppc.metrics import RunMetrics, compute_metrics
 from nsppc.metrics_series import task_errors
-from nsppc.model.info import continuous_joints
+from nsppc.model.configuration import as_configuration
 from nsppc.model.robot import Robot, as_task
 from nsppc.model.span import check_task_span
 from nsppc.outdir import prepare_output_dir, remove_run_outputs
@@ -100,30 +100,11 @@ def build_robot(config: ExperimentConfig) -> Robot:
     return Robot.from_example(rc.example, rc.ee_frame, task, rc.locked_joints, rc.gravity)
 
 
-def _configuration(robot: Robot, values: tuple[float, ...], key: str) -> FloatArray:
-    """``values`` as a configuration: its ``nq`` numbers, or one angle per joint (``nv``) [rad or m].
-
-    A continuous joint's angle θ becomes its two numbers (cos θ, sin θ).
-
-    Raises:
-        ConfigError: Another count; the message names the continuous joints.
-    """
-    array = np.array(values, dtype=float)
-    if len(array) == robot.nq:
-        return array
-    if len(array) == robot.nv:
-        return robot.integrate(robot.neutral(), array)  # θ from the neutral (cos 0, sin 0) = (cos θ, sin θ)
-    counts = f"{robot.nq} values" if robot.nq == robot.nv else f"{robot.nq} values or {robot.nv} (one per joint)"
-    continuous = continuous_joints(robot.model)
-    note = f"; continuous joints (two numbers each in q: cos, sin): {', '.join(continuous)}" if continuous else ""
-    raise ConfigError(f"robot.{key}: expected {counts} for {robot.name}, got {len(array)}{note}")
-
-
 def _initial_configuration(config: ExperimentConfig, robot: Robot) -> FloatArray:
     rc = config.robot
-    guess = robot.neutral() if rc.q_guess is None else _configuration(robot, rc.q_guess, "q_guess")
+    guess = robot.neutral() if rc.q_guess is None else as_configuration(robot, rc.q_guess, "robot.q_guess", ConfigError)
     if rc.q0 is not None:
-        return _configuration(robot, rc.q0, "q0")
+        return as_configuration(robot, rc.q0, "robot.q0", ConfigError)
     if rc.x0 is not None:
         try:
             return robot.solve_ik(rc.x0, guess)

@@ -17,6 +17,7 @@ from nsppc.control.protocol import measured_state
 from nsppc.control.reference import Plan, Reference
 from nsppc.control.task import TaskError, task_error
 from nsppc.errors import ControllerError
+from nsppc.model.configuration import as_configuration
 from nsppc.model.robot import Robot, Terms
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
@@ -43,12 +44,17 @@ def check_positive(value: float, name: str, unit: str, allow_inf: bool = False) 
         raise ControllerError(f"{name} must be > 0 {unit}{' (inf allowed)' if allow_inf else ''}, got {value}")
 
 
-def check_posture(posture: tuple[float, ...] | None, robot: Robot) -> None:
-    """Raise :class:`ControllerError` unless ``posture`` is ``None`` or ``nq`` finite angles [rad]."""
-    if posture is None:
-        return
-    if len(posture) != robot.nq or not np.all(np.isfinite(np.asarray(posture, dtype=float))):
-        raise ControllerError(f"posture must have {robot.nq} finite entries [rad], got {list(posture)}")
+def check_posture(posture: tuple[float, ...] | None, robot: Robot) -> FloatArray | None:
+    """The desired posture as a configuration (``None`` stays ``None``: the configuration at reset).
+
+    Args:
+        posture: ``nq`` finite numbers, or one angle per joint (``nv``) for an arm with continuous joints [rad].
+        robot: The controller's robot.
+
+    Raises:
+        ControllerError: Another count (naming the continuous joints, if any), or a value that is not finite.
+    """
+    return None if posture is None else as_configuration(robot, posture, "posture", ControllerError)
 
 
 class SegmentClock:
@@ -136,7 +142,8 @@ class TaskBaselineParams:
         null_frequency: Natural frequency ω_n of the null-space posture spring [rad/s]:
             ``Kn = ω_n² M(q_d)`` [N m/rad], fixed at reset.
         null_damping: Damping ratio ζ_n of the posture term [-]: ``Dn = 2 ζ_n ω_n M(q_d)`` [N m s/rad].
-        posture: Desired posture ``q_d`` [rad]; ``None`` uses the configuration at reset.
+        posture: Desired posture ``q_d`` [rad]: ``nq`` numbers, or one angle per joint (``nv``) for an arm with
+            continuous joints; ``None`` uses the configuration at reset.
         singularity: Damping of ``Mx`` and ``J#`` near singular configurations.
     """
 

@@ -64,7 +64,7 @@ class ImpedanceController:
         self.robot = robot
         self.reference = reference
         self.params = params or ImpedanceParams()
-        check_posture(self.params.posture, robot)
+        self._posture_d = check_posture(self.params.posture, robot)  # q_d, or None: the configuration at reset
         n = robot.nv
         self.basis = NullSpaceBasis(self.params.singularity)
         self.plan: Plan | None = None
@@ -79,7 +79,7 @@ class ImpedanceController:
         p = self.params
         terms = self.robot.terms(q, v)
         self.plan = plan_from(self.robot, self.reference, t, terms)
-        self.posture = np.array(p.posture if p.posture is not None else q, dtype=float)
+        self.posture = np.array(self._posture_d if self._posture_d is not None else q, dtype=float)
         self.Kn, self.Dn = posture_gains(self.robot, self.posture, p.null_frequency, p.null_damping)
         self.basis.reset()
         self.clock.reset(self.plan)

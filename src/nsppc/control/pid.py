@@ -89,7 +89,7 @@ class PIDTaskController:
         self.robot = robot
         self.reference = reference
         self.params = params or PIDTaskParams()
-        check_posture(self.params.posture, robot)
+        self._posture_d = check_posture(self.params.posture, robot)  # q_d, or None: the configuration at reset
         n, m = robot.nv, robot.task_dim
         self.basis = NullSpaceBasis(self.params.singularity)
         self.plan: Plan | None = None
@@ -116,7 +116,7 @@ class PIDTaskController:
         self.Kp = p.frequency**2 * Mx0
         self.Kd = 2.0 * p.damping * p.frequency * Mx0
         self.Ki = self.Kp / p.integral_time  # zero for integral_time = inf
-        self.posture = np.array(p.posture if p.posture is not None else q, dtype=float)
+        self.posture = np.array(self._posture_d if self._posture_d is not None else q, dtype=float)
         self.Kn, self.Dn = posture_gains(self.robot, self.posture, p.null_frequency, p.null_damping)
         self.clock.reset(self.plan)
         self.integral = np.zeros(self.robot.task_dim)

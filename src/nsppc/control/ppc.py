@@ -47,6 +47,7 @@ from nsppc.control.reference import Plan, Reference, RefSample
 from nsppc.control.sample_time import SAMPLE_TIME_LIMIT, sample_time_warnings
 from nsppc.control.task import check_reference
 from nsppc.errors import ControllerError, NsppcWarning
+from nsppc.model.configuration import as_configuration
 from nsppc.model.robot import Robot
 
 __all__ = ["SAMPLE_TIME_LIMIT", "PPCController", "PPCParams", "diagnostics_layout"]
@@ -90,8 +91,8 @@ class PPCController:
         self._gamma_inv_fixed: FloatArray | None = (
             None if p.gamma is None else np.array(np.linalg.inv(gain_matrix(p.gamma, n, "gamma")), dtype=np.float64)
         )
-        if p.posture is not None and len(p.posture) != robot.nq:
-            raise ControllerError(f"posture must have {robot.nq} entries, got {len(p.posture)}")
+        #: The desired posture q_d (nq numbers; the params may give one angle per joint), or None: q at reset.
+        self._posture_d = None if p.posture is None else as_configuration(robot, p.posture, "posture", ControllerError)
         self.plan: Plan | None = None
         self.funnel: Funnel | None = None
         self.observer: DisturbanceObserver = NoObserver(n)
@@ -149,7 +150,7 @@ class PPCController:
         terms = self.robot.terms(q, v)
         rotation = terms.rotation if self.robot.task == "pose" else None
         self.plan = self.reference.plan(t, terms.x, rotation)
-        self.posture = np.array(p.posture if p.posture is not None else q, dtype=float)
+        self.posture = np.array(self._posture_d if self._posture_d is not None else q, dtype=float)
         if self._kv_fixed is not None:
             self.Kv = self._kv_fixed
         else:

@@ -108,7 +108,8 @@ class PPCParams:
         null_damping: Damping ratio of the null space: ``Kλ = 2 ζ ω Mλ(q)``.
         kv: Joint stiffness ``Kv`` (eq. 32) [N m/rad] overriding :attr:`null_frequency`.
         klam: Null-space damping ``Kλ`` (eq. 32) overriding :attr:`null_damping` (r×r).
-        posture: Desired posture ``q_d`` of the null-space spring; ``None`` uses the configuration at reset.
+        posture: Desired posture ``q_d`` of the null-space spring: ``nq`` numbers, or one angle per joint (``nv``)
+            for an arm with continuous joints; ``None`` uses the configuration at reset.
         singularity: Damping of the inverses near singular configurations.
         control_period: The control period the controller will run at [s], if known in advance. It caps the
             inertia-scaled barrier at ``max_barrier_step / control_period`` and runs the sample-time check at
