@@ -4,7 +4,7 @@
 #   scripts/screenshot.sh OUT.png REPLAY.html [WIDTHxHEIGHT]     (default size 1200x900)
 #
 # The capture is taken once the page has loaded (the replay draws its whole scene while loading), with the
-# flags of nsppc.replay.CHROMIUM_FLAGS; the browser is killed after 60 s. Needs Chromium: scripts/install_chromium.sh.
+# flags of nsppc.viz.replay.CHROMIUM_FLAGS; the browser is killed after 60 s. Needs Chromium: scripts/install_chromium.sh.
 # Uses the project's virtual environment (.venv) unless PYTHON names another interpreter with nsppc installed.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
