@@ -10,6 +10,7 @@ frames shown is computed once, on a ``Data`` of its own (never the robot's).
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -20,11 +21,13 @@ import numpy as np
 import pinocchio as pin
 from meshcat.animation import Animation
 
+from nsppc.errors import NsppcWarning
 from nsppc.model.robot import Robot
 from nsppc.sim.disturbances import PointForce
 from nsppc.sim.obstacles import Obstacle
 from nsppc.sim.simlog import SimLog
 from nsppc.viz.errors import ReplayError
+from nsppc.viz.visuals import UnsupportedGeometryError, add_visuals
 
 __all__ = ["ROOT", "Frames", "SceneBuilder", "arrow_pose", "camera_position", "frames_at", "setpoint_positions"]
 
@@ -136,26 +139,28 @@ class SceneBuilder:
     # -------------------------------------------------------------- the robot
 
     def robot_model(self) -> None:
-        """The robot's visual geometry (or a skeleton of spheres if it has none), posed and animated."""
+        """The robot's visual geometry (or a skeleton of spheres if it has none, or one it cannot draw), animated."""
         visual = self.robot.visual_model
         if visual is None or visual.ngeoms == 0:
             self._skeleton()
             return
-        from pinocchio.visualize import MeshcatVisualizer
-
-        viz = MeshcatVisualizer(self.model, None, visual)
-        viz.initViewer(viewer=self.vis)
-        viz.loadViewerModel(rootNodeName=f"{_ROOT}/robot")
-        viz.display(self.q[0])  # the static pose (and the meshes' scale, which the animation keeps)
+        try:
+            nodes = add_visuals(self.vis, visual, f"{_ROOT}/robot/visuals")
+        except UnsupportedGeometryError as error:
+            warnings.warn(f"replay: {error}; the robot is shown as a skeleton", NsppcWarning, stacklevel=2)
+            self._skeleton()
+            return
         geometry_data = visual.createData()
-        moving = [(i, obj) for i, obj in enumerate(visual.geometryObjects) if obj.parentJoint > 0]
+        moving = [(i, node) for i, node in nodes if visual.geometryObjects[i].parentJoint > 0]  # others: fixed
         for k, qk in enumerate(self.q):
             pin.forwardKinematics(self.model, self.data, qk)
             pin.updateGeometryPlacements(self.model, self.data, visual, geometry_data)
+            if k == 0:  # the static pose, shown before the animation plays
+                for i, node in nodes:
+                    self.vis[node].set_transform(geometry_data.oMg[i].homogeneous)
             with self.animation.at_frame(self.vis, k) as frame:
-                for i, obj in moving:
-                    name = viz.getViewerNodeName(obj, pin.GeometryType.VISUAL)
-                    frame[name].set_transform(geometry_data.oMg[i].homogeneous)
+                for i, node in moving:
+                    frame[node].set_transform(geometry_data.oMg[i].homogeneous)
 
     def _skeleton(self) -> None:
         radius = 0.03 * self.radius()
