@@ -1,4 +1,5 @@
-"""The run's files: the log saved in a thread beside the figures and the replay; errors raised, nothing left running."""
+"""The run's files: the log saved in a thread, the figures in a forked process beside the replay; errors raised in
+the parent, nothing left running."""
 
 from __future__ import annotations
 
@@ -10,10 +11,12 @@ import pytest
 
 from conftest import ROOT
 from nsppc.config import load_config
+from nsppc.errors import NsppcError
 from nsppc.experiment import Scenario, build_scenario
 from nsppc.metrics_series import task_errors
 from nsppc.sim.simlog import SimLog
 from nsppc.viz.errors import ReplayError
+from nsppc.viz.figure_process import FigureProcess
 from nsppc.viz.outputs import write_outputs
 from nsppc.viz.plots import PLOT_FILES
 
@@ -81,4 +84,55 @@ def test_a_failing_replay_is_raised_in_the_parent(scenario: Scenario, tmp_path: 
         write_outputs(scenario, tmp_path, broken, errors, plots=False, html=True)
     assert not (tmp_path / "replay.html").exists()
     assert (tmp_path / "log.npz").exists()  # the log is saved all the same
+    assert children() == before
+
+
+def test_figures_drawn_in_the_forked_process_are_the_figures_drawn_here(scenario: Scenario, tmp_path: Path) -> None:
+    before = children()
+    log = hand_log(scenario)
+    errors = task_errors(scenario.robot, scenario.plan, log)
+    figures = FigureProcess.start(scenario)
+    assert figures is not None  # Linux forks
+    files, timings = write_outputs(
+        scenario, tmp_path / "forked", log, errors, plots=True, html=False, title="hand", figures=figures
+    )
+    here, _ = write_outputs(scenario, tmp_path / "here", log, errors, plots=True, html=False, title="hand")
+    assert [p.name for p in files] == [p.name for p in here] == ["log.npz", *PLOT_FILES]
+    assert timings["plots"] > 0.0
+    for name in PLOT_FILES:  # the same drawing, pixel for pixel
+        assert (tmp_path / "forked" / name).read_bytes() == (tmp_path / "here" / name).read_bytes()
+    assert children() == before
+
+
+def test_an_error_in_the_figure_process_is_raised_in_the_parent(scenario: Scenario, tmp_path: Path) -> None:
+    before = children()
+    log = hand_log(scenario, 50)
+    figures = FigureProcess.start(scenario)
+    assert figures is not None
+    bad_errors = np.zeros((3, 1))  # neither the log's length nor the task's rows: NumPy refuses it in the child
+    with pytest.raises(ValueError, match="could not broadcast"):
+        write_outputs(scenario, tmp_path, log, bad_errors, plots=True, html=False, figures=figures)
+    assert (tmp_path / "log.npz").exists()  # the log is saved all the same
+    assert children() == before
+
+
+def test_a_figure_process_that_dies_is_one_clear_error(scenario: Scenario, tmp_path: Path) -> None:
+    before = children()
+    figures = FigureProcess.start(scenario)
+    assert figures is not None
+    figures._process.kill()  # what an out-of-memory kill does
+    figures._process.join()
+    log = hand_log(scenario, 50)
+    errors = task_errors(scenario.robot, scenario.plan, log)
+    with pytest.raises(NsppcError, match=r"ended without drawing them \(exit code -9\)"):
+        write_outputs(scenario, tmp_path, log, errors, plots=True, html=False, figures=figures)
+    assert children() == before
+
+
+def test_a_figure_process_never_sent_a_log_ends_on_close(scenario: Scenario) -> None:
+    before = children()
+    figures = FigureProcess.start(scenario)
+    assert figures is not None
+    figures.close()
+    figures.close()  # twice is fine
     assert children() == before

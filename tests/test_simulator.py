@@ -578,7 +578,7 @@ def test_failed_atomic_write_keeps_the_old_file(tmp_path: Path, monkeypatch: pyt
         file.write(b"PK\x03\x04 partial zip")
         raise OSError("disk full")
 
-    monkeypatch.setattr(np, "savez_compressed", half_write)
+    monkeypatch.setattr(np, "savez", half_write)
     with pytest.raises(OSError, match="disk full"):
         _sample_log().save(log_path)
     monkeypatch.undo()

@@ -315,7 +315,9 @@ def run_experiment(
 ) -> RunResult:
     """Run an experiment and write ``log.npz``, ``metrics.json``, plots and ``replay.html`` into ``out_dir``.
 
-    The log is saved in a thread while the figures and the replay are drawn (:func:`nsppc.viz.outputs.write_outputs`).
+    The log is saved in a thread while the figures and the replay are drawn (:func:`nsppc.viz.outputs.write_outputs`);
+    the figures in a process forked before the simulation (:mod:`nsppc.viz.figure_process`), which imports
+    matplotlib while this one simulates.
     An earlier run's files in ``out_dir`` are removed once this run has simulated, before it writes
     (:func:`nsppc.outdir.remove_run_outputs`), so the folder never mixes two runs.
 
@@ -335,25 +337,33 @@ def run_experiment(
         ConfigError: What only the built robot can check (:func:`build_scenario`).
         OutputError: ``out_dir`` is a file, cannot be created or is not writable (before the simulation).
     """
+    from nsppc.viz.figure_process import FigureProcess
     from nsppc.viz.outputs import write_outputs
 
     scenario = build_scenario(config)
     prepare_output_dir(out_dir)  # a file, an unwritable folder, ...: an error now, not after the simulation
-    log, wall = _simulate(scenario, progress)
-    start = time.perf_counter()
-    metrics, errors = _measure(scenario, log, wall)
-    timings = {"simulation": wall, "metrics": time.perf_counter() - start}
-    remove_run_outputs(out_dir)  # one consistent set: no earlier run's plots beside this run's metrics
-    files, output_timings = write_outputs(
-        scenario,
-        out_dir,
-        log,
-        errors,
-        plots=plots if plots is not None else config.output.plots,
-        html=html if html is not None else config.output.html,
-        fps=config.output.fps,
-        title=config.name,
-    )
+    plots = plots if plots is not None else config.output.plots
+    figures = FigureProcess.start(scenario) if plots else None  # it imports matplotlib while this process simulates
+    try:
+        log, wall = _simulate(scenario, progress)
+        start = time.perf_counter()
+        metrics, errors = _measure(scenario, log, wall)
+        timings = {"simulation": wall, "metrics": time.perf_counter() - start}
+        remove_run_outputs(out_dir)  # one consistent set: no earlier run's plots beside this run's metrics
+        files, output_timings = write_outputs(
+            scenario,
+            out_dir,
+            log,
+            errors,
+            plots=plots,
+            html=html if html is not None else config.output.html,
+            fps=config.output.fps,
+            title=config.name,
+            figures=figures,
+        )
+    finally:
+        if figures is not None:
+            figures.close()
     timings.update(output_timings)
     metrics_path = out_dir / "metrics.json"
     record = {

@@ -15,10 +15,19 @@ from pathlib import Path
 
 from nsppc.errors import OutputError
 
-__all__ = ["RUN_FILES", "prepare_output_dir", "remove_run_outputs"]
+__all__ = ["PLOT_FILES", "RUN_FILES", "prepare_output_dir", "remove_run_outputs"]
 
-#: The files ``nsppc run`` may write into its folder besides the figures of :data:`nsppc.viz.plots.PLOT_FILES`.
+#: The files ``nsppc run`` may write into its folder besides the figures of :data:`PLOT_FILES`.
 RUN_FILES: tuple[str, ...] = ("metrics.json", "log.npz", "contact.png", "replay.html")
+#: The figures :func:`nsppc.viz.plots.plot_run` writes (``observer.png`` only when the log has ``"tau_hat"``).
+PLOT_FILES: tuple[str, ...] = (
+    "phase.png",
+    "errors.png",
+    "hold_errors.png",
+    "torques.png",
+    "null_deflection.png",
+    "observer.png",
+)
 
 
 def prepare_output_dir(out: str | os.PathLike[str], what: str = "output folder") -> Path:
@@ -81,8 +90,6 @@ def remove_run_outputs(folder: Path) -> list[Path]:
     Raises:
         OutputError: A file cannot be removed.
     """
-    from nsppc.viz.plots import PLOT_FILES
-
     removed = []
     for name in (*RUN_FILES, *PLOT_FILES):
         path = folder / name

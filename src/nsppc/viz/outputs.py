@@ -1,8 +1,9 @@
 """The files of a run besides its metrics: ``log.npz``, the figures and ``replay.html``.
 
-:func:`write_outputs` saves the log in a thread (NumPy's zip compression runs outside the GIL, so it overlaps
-the drawing), launches the loopback meshcat server before drawing the figures (its start, a process of its
-own, overlaps them too), then writes the replay through it.
+:func:`write_outputs` saves the log in a thread (the writing runs outside the GIL, so it overlaps the
+drawing), has the figures drawn in their own process when it is given one (:mod:`nsppc.viz.figure_process`;
+otherwise here, before the replay), launches the loopback meshcat server (a process of its own, which starts
+while the figures are drawn) and writes the replay through it.
 
 >>> files, timings = write_outputs(scenario, out_dir, log, errors, plots=True, html=True)   # doctest: +SKIP
 """
@@ -17,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from nsppc.sim.simlog import SimLog
+from nsppc.viz.figure_process import FigureProcess, draw_figures
 
 if TYPE_CHECKING:
     from nsppc.experiment import Scenario
@@ -50,19 +52,6 @@ class _Saver(threading.Thread):
             raise self.error
 
 
-def _contact_figure(scenario: Scenario, log: SimLog, out_dir: Path, title: str) -> list[Path]:
-    """``contact.png`` when the simulator has obstacles (:mod:`nsppc.viz.contact_plot`), else nothing."""
-    if not scenario.simulator.obstacles:
-        return []
-    from nsppc.sim.contacts import contact_record
-    from nsppc.viz.contact_plot import plot_contact
-
-    record = contact_record(scenario.simulator, log)
-    assert record is not None
-    head = f"{title}: " if title else ""
-    return [plot_contact(record, scenario.plan, out_dir / "contact.png", f"{head}contact with the obstacles")]
-
-
 def write_outputs(
     scenario: Scenario,
     out_dir: Path,
@@ -73,6 +62,7 @@ def write_outputs(
     html: bool,
     fps: float = 30.0,
     title: str = "",
+    figures: FigureProcess | None = None,
 ) -> tuple[list[Path], dict[str, float]]:
     """Write ``log.npz``, the figures and the replay of a finished run (see the module docstring).
 
@@ -85,11 +75,14 @@ def write_outputs(
         html: Write ``replay.html`` (:func:`nsppc.viz.replay.export_html`).
         fps: Frame rate of the replay [1/s].
         title: Title of the figures and the replay.
+        figures: The process that draws the figures beside the replay (:mod:`nsppc.viz.figure_process`);
+            default: none, the figures are drawn here, before the replay. It is closed on return either way.
 
     Returns:
         The files written (``log.npz``, the figures, ``replay.html``) and the time of each piece [s]: ``save``
-        (in its thread, overlapping the others), ``plots`` and ``replay`` (imports included), and ``outputs``,
-        the wall time of all of them.
+        (in its thread, overlapping the others), ``plots`` (in ``figures`` if given: the drawing only, its imports
+        overlapped the simulation), ``replay`` (imports included), and ``outputs``, the wall time of
+        all of them.
 
     Raises:
         NsppcError: A figure or the replay failed (e.g. a log the replay refuses); the log is saved all the same.
@@ -103,40 +96,41 @@ def write_outputs(
     timings: dict[str, float] = {}
     server: LoopbackServer | None = None
     try:
+        if plots and figures is not None:
+            figures.draw(out_dir, log, errors, title)
         if html:
             from nsppc.viz.meshcat_client import LoopbackServer
 
             server = LoopbackServer.launch()
-        if plots:
+        if plots and figures is None:
             began = time.perf_counter()
-            from nsppc.viz.plots import plot_run
-
-            files += plot_run(scenario.robot, scenario.plan, log, scenario.funnel, out_dir, title=title, errors=errors)
-            files += _contact_figure(scenario, log, out_dir, title)
+            files += draw_figures(scenario, out_dir, log, errors, title)
             timings["plots"] = time.perf_counter() - began
         if server is not None:
             began = time.perf_counter()
             from nsppc.viz.replay import export_html
 
-            reference = scenario.reference
-            path = out_dir / "replay.html"
-            forces = scenario.forces
-            files.append(
-                export_html(
-                    scenario.robot,
-                    log,
-                    path,
-                    setpoints=reference.points,
-                    forces=forces,
-                    fps=fps,
-                    title=title,
-                    server=server,
-                    obstacles=scenario.simulator.obstacles,
-                )
+            replay = export_html(
+                scenario.robot,
+                log,
+                out_dir / "replay.html",
+                setpoints=scenario.reference.points,
+                forces=scenario.forces,
+                fps=fps,
+                title=title,
+                server=server,
+                obstacles=scenario.simulator.obstacles,
             )
             timings["replay"] = time.perf_counter() - began
+        if plots and figures is not None:
+            paths, timings["plots"] = figures.result()
+            files += paths
+        if server is not None:
+            files.append(replay)
     finally:
         try:
+            if figures is not None:
+                figures.close()
             if server is not None:
                 server.stop()
         finally:

@@ -21,6 +21,7 @@ from nsppc.control.reference import Plan
 from nsppc.metrics_series import deflection, position_rows
 from nsppc.model.info import effort_unit
 from nsppc.model.robot import Robot
+from nsppc.outdir import PLOT_FILES
 from nsppc.sim.simlog import SimLog
 from nsppc.viz.decimate import envelope_indices, uniform_indices
 from nsppc.viz.figure import empty_note as _empty_note
@@ -32,16 +33,6 @@ __all__ = ["PLOT_FILES", "plot_comparison", "plot_run"]
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 IntArray = np.ndarray[Any, np.dtype[np.intp]]
-
-#: The files :func:`plot_run` writes (``observer.png`` only when the log has ``"tau_hat"``).
-PLOT_FILES: tuple[str, ...] = (
-    "phase.png",
-    "errors.png",
-    "hold_errors.png",
-    "torques.png",
-    "null_deflection.png",
-    "observer.png",
-)
 
 #: Buckets of steps per hold in the zoomed figures (about one per pixel of a panel's width).
 _HOLD_BUCKETS = 300
