@@ -87,11 +87,18 @@ def _bench(args: argparse.Namespace) -> int:
         raise NsppcError("--speed takes only --out")
     if not args.robustness and not args.speed and args.step:
         raise NsppcError("--step belongs to --robustness")
+    if args.observers and (args.robustness or args.speed or args.resume):
+        raise NsppcError("--observers takes --out, --quick, --jobs and --scheduler only")
     from nsppc.outdir import prepare_output_dir
 
     default = "out/speed" if args.speed else ("out/robustness" if args.robustness else "out/bench")
-    out = prepare_output_dir(args.out or default, "--out")  # before anything runs
+    out = prepare_output_dir(args.out or ("out/observers" if args.observers else default), "--out")  # before runs
     _compile_notice()
+    if args.observers:
+        from nsppc.bench.observers import published_table, run_observers
+
+        publish = None if args.quick else published_table()
+        return run_observers(out, quick=args.quick, jobs=args.jobs, scheduler=args.scheduler, publish=publish)
     if args.speed:
         from nsppc.bench.speed import run_speed_benchmark
 
@@ -176,7 +183,8 @@ files written:
           null_deflection, observer; contact with obstacles), replay.html; DIR defaults to out/<experiment name>
   bench   DIR/runs/<scenario>/<controller>/{log.npz,metrics.json}, summary.json, summary.md, plots/<scenario>.png
           (--robustness: runs/<scenario>/<fault>/<controller>/, summary.json, summary.md;
-          --speed: step_timing.json, step_timing.md)
+          --speed: step_timing.json, step_timing.md;
+          --observers: observers.md, observers.csv, observers.json, and benchmarks/OBSERVERS.md if not --quick)
   sweep   DIR/results.parquet, DIR/report.md (with --keep-logs DIR/runs/<id>/)
   info    nothing (prints a robot's joints and frames)
 """
@@ -217,6 +225,11 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--robustness", action="store_true", help="run the robustness benchmark instead")
     bench.add_argument(
         "--speed", action="store_true", help="time the control step against Pinocchio's floor (out/speed)"
+    )
+    bench.add_argument(
+        "--observers",
+        action="store_true",
+        help="compare PPC's observers (adaptive, momentum, none) on every PPC scenario (benchmarks/OBSERVERS.md)",
     )
     bench.add_argument(
         "--step", action="store_true", help="robustness: also run the paper's step scenario (paper_planar_step)"
