@@ -76,10 +76,24 @@ def _run(args: argparse.Namespace) -> int:
             f"null deflection {h.null_deflection:.4f} rad, settle {settle}"
         )
     print(f"  wrote {', '.join(p.name for p in result.files)} to {out}")
+    if m.joint_limit_violations:
+        print(f"nsppc: warning: {_limit_crossing(result)}", file=sys.stderr)
     if m.diverged:
         print(f"nsppc: run diverged: {m.diverged_cause} (partial log and metrics written to {out})", file=sys.stderr)
         return 3
     return 0
+
+
+def _limit_crossing(result: Any) -> str:
+    """One line on a run whose joints crossed a position limit: how often, which joint, how far beyond and when."""
+    m, limits, log = result.metrics, result.scenario.robot.joint_limits, result.log
+    i = limits.names.index(m.min_joint_limit_margin_joint)
+    k = int(abs(log.t - m.min_joint_limit_margin_time).argmin())  # the step of the smallest margin
+    return (
+        f"a joint limit was crossed at {m.joint_limit_violations} of {m.steps} steps; farthest: "
+        f"{limits.describe(i, log.q[k])}, {-m.min_joint_limit_margin:.4g} {limits.units[i]} beyond at "
+        f"t = {m.min_joint_limit_margin_time:.3f} s (simulation.joint_limits: enforce stops joints at their limits)"
+    )
 
 
 def _bench(args: argparse.Namespace) -> int:

@@ -22,6 +22,10 @@ class RobotModelError(NsppcError):
     """A robot cannot be built as asked: unknown frame, joint, example name or task, or no redundancy."""
 
 
+class JointLimitError(RobotModelError):
+    """A configuration, or the only configuration found for a target, is beyond a joint's position limit."""
+
+
 class ControllerError(NsppcError):
     """A controller was given invalid gains, funnel parameters, references or measured states."""
 

@@ -23,7 +23,7 @@ from nsppc.config import ExperimentConfig
 from nsppc.control.funnel import FunnelSpec
 from nsppc.control.protocol import Controller, controller_type
 from nsppc.control.reference import Plan, Setpoints
-from nsppc.errors import ConfigError, FunnelError, NsppcError, RobotModelError
+from nsppc.errors import ConfigError, FunnelError, JointLimitError, NsppcError, RobotModelError
 from nsppc.metrics import RunMetrics, compute_metrics
 from nsppc.metrics_series import task_errors
 from nsppc.model.configuration import as_configuration
@@ -113,8 +113,23 @@ def _initial_configuration(config: ExperimentConfig, robot: Robot) -> FloatArray
     return guess
 
 
+def _check_start_limits(config: ExperimentConfig, robot: Robot, q0: FloatArray) -> None:
+    """The start must be inside the joint position limits (:attr:`Robot.joint_limits`), or the run starts beyond one."""
+    limits = robot.joint_limits
+    beyond = np.flatnonzero(limits.margin(q0) < 0)
+    if len(beyond):
+        rc = config.robot
+        key = "robot.q0" if rc.q0 is not None else ("robot.x0" if rc.x0 is not None else "robot.q_guess")
+        joints = "; ".join(limits.describe(int(i), q0) for i in beyond)
+        raise ConfigError(f"{key}: the start is beyond a joint limit of {robot.name}: {joints}")
+
+
 def _check_reachable(config: ExperimentConfig, robot: Robot, plan: Plan, q0: FloatArray) -> None:
-    """Solve the IK of every set point in turn, so that an unreachable one is an error before the run."""
+    """Solve the IK of every set point in turn, inside the joint limits: an unreachable one is an error before the run.
+
+    So is one that the IK reaches only beyond a joint limit (:func:`nsppc.model.ik.solve_ik`): the message names the
+    set point, the joint and the limit.
+    """
     q = q0
     restarts = plan.restarts
     hold_time = config.reference.hold_time
@@ -124,6 +139,11 @@ def _check_reachable(config: ExperimentConfig, robot: Robot, plan: Plan, q0: Flo
             rotation = plan.sample(restarts[i] + config.reference.move_time + 0.5 * hold_time).rotation
         try:
             q = robot.solve_ik(point, q, rotation)
+        except JointLimitError as error:
+            raise ConfigError(
+                f"reference.setpoints[{i}]: {list(point)} is reachable by {robot.name} only beyond a joint limit "
+                f"(from the previous set point's configuration): {error}"
+            ) from None
         except RobotModelError:
             raise ConfigError(
                 f"reference.setpoints[{i}]: {list(point)} is out of reach of {robot.name} "
@@ -207,6 +227,7 @@ def build_scenario(config: ExperimentConfig) -> Scenario:
         check_task_span(robot, q0, rc.points)  # before the reachability check: a row that cannot move makes IK fail
     except RobotModelError as error:
         raise ConfigError(f"robot.task: {error}") from None
+    _check_start_limits(config, robot, q0)
     _check_reachable(config, robot, plan, q0)
     _check_rho0(config, robot, plan, q0)
 
@@ -248,6 +269,7 @@ def build_scenario(config: ExperimentConfig) -> Scenario:
             seed=sc.seed,
             engine=sc.engine,  # type: ignore[arg-type]
             obstacles=config.obstacles,
+            joint_limits=sc.joint_limits,  # type: ignore[arg-type]
         )
     except NsppcError as error:
         raise ConfigError(f"simulation/disturbances: {error}") from None

@@ -37,6 +37,14 @@ Run metrics (:class:`RunMetrics`):
       funnel, never against a widened one.
     * ``peak_hold_error``: the largest ``max_error`` of the holds [m]; ``None`` without holds.
     * ``peak_hold_orientation_error``: the largest ``max_orientation_error`` [rad]; ``None`` unless pose.
+    * ``joint_limit_violations``: number of steps at which some joint is beyond a position limit of the robot
+      (:attr:`Robot.joint_limits`: the URDF's; on a limit is inside).
+    * ``min_joint_limit_margin``: ``min_k min_j min(q_j − lower_j, upper_j − q_j)`` over the steps and the joints
+      with limits [rad or m] (negative beyond a limit), with ``min_joint_limit_margin_joint`` the joint and
+      ``min_joint_limit_margin_time`` the time [s] of the (first) smallest one; all three ``None`` when the robot
+      has no position limits (or the log no step).
+    * ``joint_limit_stops``: with ``simulation.joint_limits: enforce``, the number of physics steps at which a hard
+      stop put a joint back on its limit (the log's ``meta["joint_limit_stops"]``); ``None`` otherwise.
 
 Hold metrics (:class:`HoldMetrics`), one per plan hold ``[start, stop)`` containing at least one logged step
 (holds after the end of a diverged or short log are omitted):
@@ -154,6 +162,11 @@ class RunMetrics:
         funnel_widenings: Widenings of the controller's own funnel, or ``None``.
         peak_hold_error: Largest hold ``max_error`` [m], or ``None`` without holds.
         peak_hold_orientation_error: Largest hold ``max_orientation_error`` [rad], or ``None``.
+        joint_limit_violations: Steps with some joint beyond a position limit.
+        min_joint_limit_margin: Smallest distance to a position limit [rad or m] (negative beyond), or ``None``.
+        min_joint_limit_margin_joint: The joint of ``min_joint_limit_margin``, or ``None``.
+        min_joint_limit_margin_time: When it happened [s], or ``None``.
+        joint_limit_stops: Physics steps with a hard stop (``enforce``), or ``None``.
         holds: One entry per hold reached by the log.
     """
 
@@ -172,6 +185,11 @@ class RunMetrics:
     funnel_widenings: int | None
     peak_hold_error: float | None
     peak_hold_orientation_error: float | None
+    joint_limit_violations: int
+    min_joint_limit_margin: float | None
+    min_joint_limit_margin_joint: str | None
+    min_joint_limit_margin_time: float | None
+    joint_limit_stops: int | None
     holds: tuple[HoldMetrics, ...]
 
     def to_json_dict(self) -> dict[str, Any]:
@@ -212,6 +230,30 @@ def _settle_time(
     bad = np.flatnonzero(~(segment < tolerance))
     j = first if len(bad) == 0 else first + int(bad[-1]) + 1
     return float(t[j] - move_start)
+
+
+def _joint_limit_metrics(robot: Robot, log: SimLog) -> dict[str, Any]:
+    """The ``joint_limit_*`` metrics of a run (module docstring), from its logged configurations."""
+    limits = robot.joint_limits
+    stops = log.meta.get("joint_limit_stops")
+    found: dict[str, Any] = {
+        "joint_limit_violations": 0,
+        "min_joint_limit_margin": None,
+        "min_joint_limit_margin_joint": None,
+        "min_joint_limit_margin_time": None,
+        "joint_limit_stops": stops if isinstance(stops, int) and not isinstance(stops, bool) else None,
+    }
+    if not limits.any or not len(log):
+        return found
+    margin = limits.margin(log.q)[:, limits.limited]
+    found["joint_limit_violations"] = int(np.count_nonzero((margin < 0.0).any(axis=1)))
+    if np.isnan(margin).all():
+        return found
+    k, j = np.unravel_index(int(np.nanargmin(margin)), margin.shape)
+    found["min_joint_limit_margin"] = float(margin[k, j])
+    found["min_joint_limit_margin_joint"] = limits.names[int(np.flatnonzero(limits.limited)[j])]
+    found["min_joint_limit_margin_time"] = float(log.t[k])
+    return found
 
 
 def compute_metrics(
@@ -309,6 +351,7 @@ def compute_metrics(
         ),
         peak_hold_error=peak,
         peak_hold_orientation_error=peak_rot,
+        **_joint_limit_metrics(robot, log),
         holds=tuple(holds),
     )
 

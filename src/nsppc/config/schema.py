@@ -120,6 +120,8 @@ class SimulationConfig:
         engine: ``"pinocchio"`` (ABA) or ``"mujoco"``: the physics engine of the plant.
         duration: Simulated time [s]; ``None`` ("auto") runs until the last hold ends.
         torque_limits: ``None``, ``"urdf"`` or one limit per joint [N m].
+        joint_limits: ``"report"`` (the margin to the URDF's position limits is logged and measured) or
+            ``"enforce"`` (also hard stops at the limits after each physics step; :mod:`nsppc.sim.joint_limits`).
         plant_mass_scale: Factor on the plant's link masses and inertias (the controller keeps the nominal model).
         plant_mass_perturbation: Half-width ``p`` ∈ [0, 1) of the random per-link factors: each joint body's
             mass and inertia is further scaled by a factor drawn uniformly in ``[1 − p, 1 + p]`` (from ``seed``).
@@ -136,6 +138,7 @@ class SimulationConfig:
     engine: str = "pinocchio"
     duration: float | None = None
     torque_limits: str | tuple[float, ...] | None = None
+    joint_limits: str = "report"
     plant_mass_scale: float = 1.0
     max_speed: float = 1e3
     plant_mass_perturbation: float = 0.0

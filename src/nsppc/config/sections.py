@@ -19,6 +19,7 @@ from nsppc.control.reference import PROFILES
 from nsppc.errors import ConfigError, SimulationError
 from nsppc.model.robot import TASKS
 from nsppc.sim.engines import ENGINES
+from nsppc.sim.joint_limits import JOINT_LIMIT_MODES
 from nsppc.sim.obstacles import SHAPES, SIZES, Obstacle, check_obstacles
 from nsppc.sim.simulator import INTEGRATORS
 
@@ -240,8 +241,9 @@ def parse_simulation(data: object) -> SimulationConfig:
     """The ``simulation`` section.
 
     Raises:
-        ConfigError: A step or duration that is not > 0, an unknown integrator or engine, bad torque limits, a mass
-            perturbation outside [0, 1), or noise levels that are not two finite numbers >= 0.
+        ConfigError: A step or duration that is not > 0, an unknown integrator, engine or joint-limit mode (the
+            message lists the choices), bad torque limits, a mass perturbation outside [0, 1), or noise levels that
+            are not two finite numbers >= 0.
     """
     s = Section(data, "simulation")
     dt = positive(s, "dt", 1e-3, "[s]")
@@ -279,6 +281,7 @@ def parse_simulation(data: object) -> SimulationConfig:
         engine=choice(s, "engine", ENGINES, "pinocchio"),
         duration=duration,
         torque_limits=limits,
+        joint_limits=choice(s, "joint_limits", JOINT_LIMIT_MODES, "report"),
         plant_mass_scale=positive(s, "plant_mass_scale", 1.0, "[-]"),
         max_speed=positive(s, "max_speed", 1e3, "[rad/s]"),
         plant_mass_perturbation=perturbation,
@@ -297,6 +300,7 @@ _SIMULATION_KEYS = [
     "engine",
     "duration",
     "torque_limits",
+    "joint_limits",
     "plant_mass_scale",
     "plant_mass_perturbation",
     "max_speed",

@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from nsppc.errors import RobotModelError, list_choices
-from nsppc.model import ik, loading
+from nsppc.model import ik, limits, loading
 from nsppc.model.loading import EXAMPLE_DEFAULTS
 from nsppc.model.tasks import TASK_ROWS, TASKS, TaskName, as_task
 from nsppc.model.terms import FloatArray, PinocchioTerms, Terms
@@ -39,6 +39,7 @@ class Robot:
         ee_frame: Name of the end-effector frame.
         task: The task name, ``"xy"``, ``"xyz"`` or ``"pose"``.
         source: Where the model came from, for logs (a path or ``"example:<name>"``).
+        joint_limits: Position and velocity limits per coordinate (:class:`~nsppc.model.limits.JointLimits`).
     """
 
     def __init__(
@@ -59,13 +60,11 @@ class Robot:
         if not model.existFrame(ee_frame):
             frames = [frame.name for frame in model.frames]
             raise RobotModelError(f"unknown ee_frame {ee_frame!r} in {name}; frames: {list_choices(frames, 40)}")
-        self.name = name
-        self.model = model
-        self.visual_model = visual_model
-        self.ee_frame = ee_frame
+        self.name, self.model, self.visual_model, self.ee_frame = name, model, visual_model, ee_frame
         self.task: TaskName = task
         self.source = source
         self.data = model.createData()
+        self.joint_limits: limits.JointLimits = limits.joint_limits(model)
         self.frame_id: int = model.getFrameId(ee_frame)
         self._rows = np.array(TASK_ROWS[task])
         self._position_rows = int(np.sum(self._rows < 3))
@@ -150,8 +149,7 @@ class Robot:
         gravity: Sequence[float] | None,
         source: str,
     ) -> Robot:
-        model, visual = loading.reduce_model(name, model, visual, locked_joints, gravity)
-        return cls(name, model, visual, ee_frame, task, source)
+        return cls(name, *loading.reduce_model(name, model, visual, locked_joints, gravity), ee_frame, task, source)
 
     def copy(self, mass_scale: float = 1.0, mass_scales: Sequence[float] | None = None) -> Robot:
         """A new robot with its own model and data, optionally with the links' masses and inertias scaled.
@@ -262,6 +260,7 @@ class Robot:
         rotation: FloatArray | None = None,
         tolerance: float = 1e-10,
         max_iterations: int = 200,
+        respect_limits: bool = True,
     ) -> FloatArray:
         """A configuration whose task position is ``x`` (damped Newton iterations from ``q_guess``).
 
@@ -271,14 +270,15 @@ class Robot:
             rotation: For the pose task, the target orientation (default: the one at ``q_guess``).
             tolerance: Stop when the error norm is below this [m, rad].
             max_iterations: Give up after this many iterations.
+            respect_limits: Stay inside the joint position limits (:mod:`nsppc.model.ik`); ``False``: ignore them.
 
         Returns:
-            The configuration.
+            The configuration (inside the joint limits with ``respect_limits``).
 
         Raises:
-            RobotModelError: The target is not reached (for example out of the arm's reach).
+            RobotModelError: The target is not reached (out of reach; a ``JointLimitError``: only beyond a limit).
         """
-        return ik.solve_ik(self, x, q_guess, rotation, tolerance, max_iterations)
+        return ik.solve_ik(self, x, q_guess, rotation, tolerance, max_iterations, respect_limits)
 
     # ------------------------------------------------------------------ dynamics terms
 
@@ -397,4 +397,3 @@ class Robot:
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nv={self.nv}, ee_frame={self.ee_frame!r}, task={self.task!r})"
-

@@ -10,7 +10,7 @@ leaves in its start ``Data`` (:attr:`nsppc.sim.integrators.Physics.start_data`),
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -120,6 +120,8 @@ class Recorder:
         times: The time of each row [s] (a list of floats, read faster than the array).
         torques: ``(3, nv)`` [N m]: the limits (``inf`` for none), and after each :meth:`record` the applied torque
             and the applied torque minus the disturbance.
+        annotate: Applied to every log :meth:`log` returns, or ``None`` (the simulator's joint-limit margin:
+            :meth:`nsppc.sim.joint_limits.HardStops.annotate`).
     """
 
     def __init__(
@@ -162,6 +164,7 @@ class Recorder:
         self._diagnostics: dict[str, Any] = {}  # arrays by key, and the row table of Diagnostics
         self._table: FloatArray | None = None
         self._layout: object = None
+        self.annotate: Callable[[SimLog], SimLog] | None = None
 
     def record(
         self, k: int, q: FloatArray, v: FloatArray, tau_cmd: FloatArray, disturbance: FloatArray, values: Any
@@ -206,7 +209,7 @@ class Recorder:
             return array if rows == self.steps else array[:rows].copy()
 
         velocities, commands, disturbances, applied = self._joint
-        return SimLog(
+        log = SimLog(
             t=cut(self._t),
             q=cut(self._q),
             v=cut(velocities),
@@ -219,6 +222,7 @@ class Recorder:
             meta={**meta, "steps": rows, "diverged": diverged is not None},
             diverged=diverged,
         )
+        return log if self.annotate is None else self.annotate(log)
 
     def _store(self, values: Mapping[str, FloatArray | float], k: int) -> None:
         """Copy one step's diagnostics into the preallocated arrays (created at the first step).

@@ -31,6 +31,7 @@ from nsppc.sim.actuators import TorqueLimitsSpec, check_torque_limits, saturate,
 from nsppc.sim.disturbances import BoundDisturbances, Disturbance, bind_disturbances
 from nsppc.sim.engines import EngineName, check_engine, make_physics
 from nsppc.sim.integrators import check_max_speed, check_steps, divergence
+from nsppc.sim.joint_limits import HardStops, JointLimitMode, check_joint_limits
 from nsppc.sim.measurement import Measurement, check_count, check_noise
 from nsppc.sim.obstacles import Obstacle
 from nsppc.sim.recorder import Recorder
@@ -66,6 +67,7 @@ class Simulator:
         obstacles: The obstacles (:mod:`~nsppc.sim.obstacles`; mujoco engine only).
         disturbances: The disturbances, checked against the plant.
         torque_limits: Per-joint torque limits ``(nv,)`` [N m] (``inf``: none), or ``None`` for no limits.
+        joint_limits: ``"report"`` or ``"enforce"``: the plant's position limits (:mod:`~nsppc.sim.joint_limits`).
         max_speed: A run stops with :class:`SimulationDiverged` when any ``|v_i|`` exceeds this
             [rad/s or m/s].
         measurement_noise: Standard deviations ``(σ_q, σ_v)`` of the Gaussian noise on the measured
@@ -88,6 +90,7 @@ class Simulator:
         seed: int = 0,
         engine: EngineName = "pinocchio",
         obstacles: Sequence[Obstacle] = (),
+        joint_limits: JointLimitMode = "report",
     ) -> None:
         """Set up a simulation.
 
@@ -111,12 +114,14 @@ class Simulator:
                 so two runs with the same seed see the same noise.
             engine: ``"pinocchio"`` or ``"mujoco"``: who computes the accelerations (the same integrator either way).
             obstacles: Fixed obstacles the arm's body collides with (the mujoco engine only).
+            joint_limits: ``"report"`` (log the margin to the position limits) or ``"enforce"`` (also hard stops
+                after each physics step); see :mod:`~nsppc.sim.joint_limits`.
 
         Raises:
             SimulationError: A step size is not positive and finite, ``physics_dt`` does not divide ``dt``,
-                the integrator or engine is unknown, obstacles are malformed or given to the pinocchio engine, a
-                torque limit is not positive (or has the wrong length), a disturbance does not fit the plant, a
-                noise level is negative or not finite, or the delay or the seed is not an integer >= 0.
+                the integrator, engine or joint-limit mode is unknown, obstacles are malformed or given to the
+                pinocchio engine, a torque limit is not positive (or has the wrong length), a disturbance does not
+                fit the plant, a noise level is negative or not finite, or the delay or the seed is not an integer >= 0.
         """
         self.plant = plant.copy()
         self.model = self.plant.model
@@ -128,6 +133,7 @@ class Simulator:
             raise SimulationError(f"unknown integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}")
         self.integrator: IntegratorName = integrator
         self.engine, self.obstacles = check_engine(engine, obstacles)
+        self.joint_limits: JointLimitMode = check_joint_limits(joint_limits)
         self.disturbances: BoundDisturbances = bind_disturbances(disturbances, self.plant)
         self.torque_limits, self._limits_name = check_torque_limits(self.plant, torque_limits)
         self._vector_space = self.plant.is_vector_space
@@ -142,10 +148,11 @@ class Simulator:
     #: The settings, fixed at construction: the physics is bound to them (:meth:`_bind`).
     _SETTINGS = frozenset(
         ("plant", "model", "data", "dt", "physics_dt", "substeps", "integrator", "engine", "obstacles",
-         "disturbances", "torque_limits", "max_speed", "measurement_noise", "measurement_delay", "seed")
+         "disturbances", "torque_limits", "joint_limits", "max_speed", "measurement_noise", "measurement_delay",
+         "seed")
     )  # fmt: skip
     #: What :meth:`_bind` derives from the settings (not copied: remade for a copy).
-    _DERIVED = ("_physics", "_frame_point", "_log_forces", "_limits")
+    _DERIVED = ("_physics", "_frame_point", "_log_forces", "_limits", "_stops")
 
     def __setattr__(self, name: str, value: Any) -> None:
         """Set an attribute, except a setting once set (:attr:`_SETTINGS`).
@@ -163,12 +170,17 @@ class Simulator:
     def _bind(self) -> None:
         """What a run works through, derived from the settings (at construction, and again after a copy).
 
-        The physics for the plant, integrator and disturbances; the task frame's parent-joint placement in the
-        physics' start ``Data`` (live views) with the frame's offset in that joint, for the log; the point forces
-        on the plant's ``Data``, for the logged disturbance; and the torque limits with ``inf`` for none.
+        The physics for the plant, integrator, disturbances and joint-limit mode (the hard stops); the task frame's
+        parent-joint placement in the physics' start ``Data`` (live views) with the frame's offset in that joint, for
+        the log; the point forces on the plant's ``Data``, for the logged disturbance; and the torque limits with
+        ``inf`` for none.
         """
-        self._physics = make_physics(self.engine, self.plant, self.integrator, self._h, self.substeps,
-                                     self.max_speed, self.disturbances, self.obstacles, self._vector_space)  # fmt: skip
+        self._stops = HardStops(self.plant.joint_limits, self.joint_limits)
+        self._physics = self._stops.bind(
+            lambda substeps: make_physics(self.engine, self.plant, self.integrator, self._h, substeps, self.max_speed,
+                                          self.disturbances, self.obstacles, self._vector_space),
+            self.substeps,
+        )  # fmt: skip
         parent = self._physics.start_data.oMi[self.model.frames[self.plant.frame_id].parentJoint]
         self._frame_point = (parent.rotation, parent.translation, self.plant.frame_in_parent[3].copy())
         self._log_forces = self.disturbances.point_force_terms(self.model, self.data)
@@ -312,6 +324,8 @@ class Simulator:
         meta = self._meta(name, float(t0), steps)
         m = int(self.plant.task_position(q).shape[0])
         recorder = Recorder(steps, nq, nv, m, float(t0), self.dt, self._limits, self._frame_point, name)
+        recorder.annotate = self._stops.annotate  # the margin to the joint limits, and the stops (reset here)
+        self._stops.reset()
         measure = Measurement(self.model, self.measurement_noise, self.measurement_delay, self.seed, q, v)
         measured = measure(q, v)
         controller.reset(float(t0), measured[0].copy(), measured[1].copy())
@@ -363,37 +377,23 @@ class Simulator:
         return recorder.log(steps, meta, None)
 
     def _meta(self, controller: str, t0: float, steps: int) -> dict[str, MetaValue]:
-        """The description of a run for its log."""
+        """The description of a run for its log (:meth:`HardStops.annotate` adds the joint limits' mode and stops)."""
         return {
-            "robot": self.plant.name,
-            "robot_source": self.plant.source,
-            "task": self.plant.task,
-            "ee_frame": self.plant.ee_frame,
-            "nq": self._nq,
-            "nv": self._nv,
-            "controller": controller,
-            "dt": self.dt,
-            "physics_dt": self._h,
-            "substeps": self.substeps,
-            "integrator": self.integrator,
-            "engine": self.engine,
-            "t0": t0,
-            "duration": steps * self.dt,
-            "steps": steps,
-            "max_speed": self.max_speed,
-            "torque_limits": self._limits_name,
-            "disturbances": len(self.disturbances),
-            "measurement_noise_q": self.measurement_noise[0],
-            "measurement_noise_v": self.measurement_noise[1],
-            "measurement_delay": self.measurement_delay,
-            "seed": self.seed,
-        }
+            "robot": self.plant.name, "robot_source": self.plant.source, "task": self.plant.task,
+            "ee_frame": self.plant.ee_frame, "nq": self._nq, "nv": self._nv, "controller": controller, "dt": self.dt,
+            "physics_dt": self._h, "substeps": self.substeps, "integrator": self.integrator, "engine": self.engine,
+            "t0": t0, "duration": steps * self.dt, "steps": steps, "max_speed": self.max_speed,
+            "torque_limits": self._limits_name, "disturbances": len(self.disturbances),
+            "measurement_noise_q": self.measurement_noise[0], "measurement_noise_v": self.measurement_noise[1],
+            "measurement_delay": self.measurement_delay, "seed": self.seed,
+        }  # fmt: skip
 
     def __repr__(self) -> str:
         return (
             f"Simulator({self.plant.name!r}, dt={self.dt}, physics_dt={self._h}, "
             f"integrator={self.integrator!r}, engine={self.engine!r}, "
             f"disturbances={len(self.disturbances)}, torque_limits={self._limits_name!r}, "
+            f"joint_limits={self.joint_limits!r}, "
             f"measurement_noise={self.measurement_noise}, measurement_delay={self.measurement_delay}, "
             f"seed={self.seed})"
         )
