@@ -5,7 +5,10 @@ For a state inside the funnel, the commanded torque is applied to the exact plan
 
     Mx ż = −(½Ṁx + Kp) z − L̇Pξ/ρ + J#ᵀ(τ̂ − τ_d)           (eq. 30, corrected)
     ξ̇   = L̇ z/ρ − k1 L̇ ξ                                    (eq. 28, corrected)
-    Mλ λ̇ + (½Ṁλ + Kλ) λ + Zᵀ Kv q̃ = −Zᵀ τ_d                 (eq. 33, corrected)
+    Mλ λ̇ + (½Ṁλ + Kλ) λ + Zᵀ (Kv q̃ + ∂U/∂q) = −Zᵀ τ_d       (eq. 33, corrected)
+
+with ``Kλ = 2ζω Mλ + Zᵀ D Z`` (``D``: the stiffness floor's damping) and ``U`` the joint-limit potential
+(docs/derivation.md §6.1).
 """
 
 from __future__ import annotations
@@ -61,9 +64,12 @@ def closed_loop_residuals(robot: Robot, q0: np.ndarray, reference: Setpoints, se
     tau_hat = np.asarray(command.diagnostics["tau_hat"])
     task_rhs = -(0.5 * dec.Mx_dot + Kp) @ z - slope * controller.P * xi / rho + dec.Jsharp.T @ (tau_hat - tau_d)
     xi_rhs = slope * z / rho - p.k1 * slope * xi
-    Klam = 2 * p.null_damping * p.null_frequency * dec.Mlam
+    gains = controller.posture_gains
+    assert gains is not None
+    Klam = 2 * p.null_damping * p.null_frequency * dec.Mlam + dec.Z.T @ np.diag(gains.D_floor) @ dec.Z
     q_tilde = robot.difference(controller.posture, q)
-    null_lhs = dec.Mlam @ lam_dot + (0.5 * dec.Mlam_dot + Klam) @ dec.lam + dec.Z.T @ controller.Kv @ q_tilde
+    spring = gains.Kv @ q_tilde + gains.limit_force(q_tilde)[1]
+    null_lhs = dec.Mlam @ lam_dot + (0.5 * dec.Mlam_dot + Klam) @ dec.lam + dec.Z.T @ spring
     return {
         "task": float(np.linalg.norm(dec.Mx @ z_dot - task_rhs) / np.linalg.norm(task_rhs)),
         "xi": float(np.linalg.norm(xi_dot - xi_rhs) / np.linalg.norm(xi_rhs)),

@@ -5,7 +5,9 @@ check it against what it stands for:
 
 * run uncompiled (``NUMBA_DISABLE_JIT=1``, in a subprocess) it gives the same torques as compiled;
 * its null-space torque is eq. (32) as written in r-space (§6): ``M Z (λ̇_c − Ż# q̇)`` with
-  ``λ̇_c = −Mλ⁻¹((½Ṁλ + Kλ) λ + Zᵀ Kv q̃)``, built from ``Z``, ``Mλ``, ``Ż#`` of ``NullSpaceBasis.decompose``.
+  ``λ̇_c = −Mλ⁻¹((½Ṁλ + Kλ) λ + Zᵀ (Kv q̃ + ∂U/∂q))``, built from ``Z``, ``Mλ``, ``Ż#`` of
+  ``NullSpaceBasis.decompose``, with ``Kλ = 2ζω Mλ + Zᵀ D Z`` (the stiffness floor's damping, §6.1) and the
+  joint-limit potential ``U``; also with states near a joint limit, where ``U`` acts.
 """
 
 from __future__ import annotations
@@ -111,10 +113,15 @@ def r_space_null_torque(robot: Robot, controller: PPCController, q: np.ndarray, 
     basis._previous = controller.null_space_basis  # the law's basis: decompose aligns to it (same span)
     dec = basis.decompose(terms.M, terms.Minv, terms.C + terms.C.T, error.J, error.Jdot, v)
     np.testing.assert_allclose(dec.Z, controller.null_space_basis, atol=1e-9)
-    K_lambda = 2.0 * params.null_damping * params.null_frequency * dec.Mlam  # Kλ = 2ζω Mλ
+    gains = controller.posture_gains
+    assert gains is not None
+    Z = dec.Z
+    K_lambda = 2.0 * params.null_damping * params.null_frequency * dec.Mlam + Z.T @ np.diag(gains.D_floor) @ Z
     q_tilde = robot.difference(controller.posture, q)
-    lam_dot_c = -dec.Mlam_inv @ ((0.5 * dec.Mlam_dot + K_lambda) @ dec.lam + dec.Z.T @ controller.Kv @ q_tilde)
-    return terms.M @ dec.Z @ (lam_dot_c - dec.Zsharp_dot_v)
+    _, limit_gradient = gains.limit_force(q_tilde)
+    spring = Z.T @ (gains.Kv @ q_tilde + limit_gradient)
+    lam_dot_c = -dec.Mlam_inv @ ((0.5 * dec.Mlam_dot + K_lambda) @ dec.lam + spring)
+    return terms.M @ Z @ (lam_dot_c - dec.Zsharp_dot_v)
 
 
 @pytest.mark.parametrize("name", [*ARMS, "chain20"])
@@ -126,6 +133,22 @@ def test_the_null_space_torque_is_eq_32_in_r_space(name: str, tmp_path: Path) ->
         expected = r_space_null_torque(robot, controller, q, v)
         joint_space = controller.null_space_torque
         assert np.linalg.norm(joint_space - expected) <= 1e-10 * max(1.0, np.linalg.norm(expected)), name
+
+
+def test_the_null_space_torque_is_eq_32_near_a_joint_limit(tmp_path: Path) -> None:
+    robot, q0 = make_robot("panda-xyz", tmp_path)
+    limits = robot.joint_limits
+    q_edge = q0.copy()
+    q_edge[3] = limits.upper[3] - 0.02  # the elbow 0.02 rad below its upper limit: inside the margin
+    controller = controller_for(robot, q0)
+    gains = controller.posture_gains
+    assert gains is not None
+    U, gradient = gains.limit_force(robot.difference(controller.posture, q_edge))
+    assert U > 0 and gradient[3] > 0 and np.count_nonzero(gradient) == 1  # pushes the elbow down, only it
+    for q, v in random_states(robot, q_edge, seed=3, count=2):
+        controller.compute(0.0, q, v)
+        expected = r_space_null_torque(robot, controller, q, v)
+        assert np.linalg.norm(controller.null_space_torque - expected) <= 1e-10 * np.linalg.norm(expected)
 
 
 def test_a_fixed_null_space_damping_is_eq_32_with_that_k_lambda(tmp_path: Path) -> None:

@@ -43,6 +43,7 @@ from nsppc.control.linalg import (
 )
 from nsppc.control.nullspace import damping_kernel, null_basis
 from nsppc.control.observers import estimate_kernel, undo_kernel, update_kernel
+from nsppc.control.posture import limit_potential
 from nsppc.control.task import error_kernel
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
@@ -201,8 +202,10 @@ def task_force(gains: Any, w: Any) -> None:
 def null_space_torque(gains: Any, model: Any, state: Any, v: FloatArray, w: Any, tau_null: FloatArray) -> None:
     """Step 7, §6 in the joint-space form of §12: ``tau_null = M Z (λ̇_c − Ż# q̇)`` [N m], and ``λ``.
 
-    With ``λ̇_c = −Mλ⁻¹((½Ṁλ + Kλ) λ + Zᵀ Kv q̃)`` (eq. 32 corrected) and ``N = Z Mλ⁻¹ Zᵀ``:
-    ``M Z(λ̇_c − Ż#q̇) = −M N y − 2ζω M Zλ`` with ``y = Kv q̃ − ½w − J̇ᵀJ⁺ᵀMq̇ + Ṁq̇`` (``+ Z Kλ λ`` for a fixed
+    With ``λ̇_c = −Mλ⁻¹((½Ṁλ + Kλ) λ + Zᵀ (Kv q̃ + ∂U/∂q))`` (eq. 32 corrected, with the joint-limit potential
+    ``U`` of §6.1) and ``N = Z Mλ⁻¹ Zᵀ``: ``M Z(λ̇_c − Ż#q̇) = −M N y − 2ζω M Zλ`` with
+    ``y = Kv q̃ + ∂U/∂q + Z Zᵀ D Zλ − ½w − J̇ᵀJ⁺ᵀMq̇ + Ṁq̇`` (``D``: the stiffness floor's damping, §6.1;
+    ``+ Z Kλ λ`` for a fixed
     ``Kλ``, and no ``2ζω`` term), ``w = −J̇ᵀJ⁺ᵀM Zλ + M Żλ + Ṁ Zλ`` (``Ṁλ λ = Zᵀw``), ``Żλ = −J⁺J̇ Zλ``,
     ``Zλ = q̇ − Y₁S⁻¹Q₁ᵀq̇``, ``M Zλ = M q̇ − Q₁S⁻¹Q₁ᵀq̇`` and ``M N y = y − Q₁S⁻¹Y₁ᵀy`` (``M Y₁ = Q₁``).
     """
@@ -237,9 +240,20 @@ def null_space_torque(gains: Any, model: Any, state: Any, v: FloatArray, w: Any,
     for i in range(n):
         w_vec[i] += Mdot_Z_lam[i] - Jdot_JM_Z_lam[i]  # w, with Ṁλ λ = Zᵀ w
     mat_vec(gains.Kv, w.q_tilde, Kv_q)
+    grad_U = w.grad_U  # the joint-limit potential's ∂U/∂q beside the spring's Kv q̃ (§6.1)
+    w.U_limits[0] = limit_potential(
+        w.q_tilde, gains.limit_low, gains.limit_high, gains.limit_margin, gains.limit_stiffness, grad_U
+    )
     mat_t_vec(Jdot_e, JM_v, Jdot_JM_v)
     for i in range(n):
-        y[i] = Kv_q[i] - 0.5 * w_vec[i] - Jdot_JM_v[i] + Mdot_v[i]
+        y[i] = Kv_q[i] + grad_U[i] - 0.5 * w_vec[i] - Jdot_JM_v[i] + Mdot_v[i]
+    D_Z_lam, Zt_D_Z_lam = w.D_Z_lam, w.Zt_D_Z_lam  # the floor's damping Kλ_D = Zᵀ D Z (§6.1): y += Z Zᵀ D Zλ
+    for i in range(n):
+        D_Z_lam[i] = gains.D_floor[i] * Z_lam[i]
+    mat_vec(Zt, D_Z_lam, Zt_D_Z_lam)
+    for c in range(Zt_D_Z_lam.shape[0]):
+        for i in range(n):
+            y[i] += Zt[c, i] * Zt_D_Z_lam[c]
     null_rate = gains.null_rate  # Kλ = 2ζω Mλ: Z Mλ⁻¹ Kλ λ = 2ζω Zλ
     if gains.fixed_klam:
         Klam_lam = w.Klam_lam
@@ -296,14 +310,14 @@ def diagnose(
 ) -> float:
     """The step's diagnostics into ``out``; returns ``V = ½ξᵀPξ + ½zᵀMx z`` (§7.1).
 
-    ``V_null = ½λᵀMλλ + ½q̃ᵀKv q̃`` with ``λᵀMλλ = (Zλ)ᵀ M Zλ`` (§12).
+    ``V_null = ½λᵀMλλ + ½q̃ᵀKv q̃ + U`` with ``λᵀMλλ = (Zλ)ᵀ M Zλ`` (§12) and the joint-limit potential ``U``.
     """
     P, e, rho, xi, z, Mx_z, lower, upper = gains.P, w.e, w.rho, w.xi, w.z, w.Mx_z, w.lower, w.upper
     Z_lam, M_Z_lam, q_tilde, Kv_q, lam, tau_hat = w.Z_lam, w.M_Z_lam, w.q_tilde, w.Kv_q, w.lam, w.tau_hat
     V = 0.0
     for a in range(e.shape[0]):
         V += 0.5 * P[a] * xi[a] * xi[a] + 0.5 * z[a] * Mx_z[a]
-    V_null = 0.0
+    V_null = w.U_limits[0]
     for i in range(q_tilde.shape[0]):
         V_null += 0.5 * Z_lam[i] * M_Z_lam[i] + 0.5 * q_tilde[i] * Kv_q[i]
     bounds_kernel(state.sign, gains.delta, rho, lower, upper)

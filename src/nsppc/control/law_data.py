@@ -108,6 +108,7 @@ if COMPILED:
         Kv=matrix, Klam=matrix, fixed_klam=types.boolean, null_rate=types.float64,
         Gamma_inv=matrix, observer=types.int64, observer_rate=types.float64, limits=vector,
         threshold=types.float64, max_damping=types.float64, decay=types.float64, delta=types.float64,
+        limit_low=vector, limit_high=vector, limit_margin=vector, limit_stiffness=vector, D_floor=vector,
     )  # fmt: skip
     MODEL = record_type(
         _ModelType,
@@ -159,6 +160,11 @@ def new_gains(
     max_damping: float,
     decay: float,
     delta: float,
+    limit_low: FloatArray,
+    limit_high: FloatArray,
+    limit_margin: FloatArray,
+    limit_stiffness: FloatArray,
+    D_floor: FloatArray,
 ) -> Any:
     """The ``gains`` record (call with keywords).
 
@@ -180,6 +186,12 @@ def new_gains(
         max_damping: The damping ``μ`` at σ_min = 0 (§8).
         decay: The funnel's decay rate ``a`` (eq. 19) [1/s].
         delta: The funnel's asymmetry δ (eq. 20).
+        limit_low: ``lower − q_d`` per joint [rad or m] (``-inf`` for none) (:func:`nsppc.control.posture.limit_gains`).
+        limit_high: ``upper − q_d`` per joint [rad or m] (``inf`` for none).
+        limit_margin: The joint-limit potential's margin ``β`` per joint [rad or m].
+        limit_stiffness: Its stiffness ``k`` per joint [N m/rad or N/m] (0: no potential).
+        D_floor: Joint damping of the stiffness floor's share of ``Kv`` [N m s/rad or N s/m]
+            (:func:`nsppc.control.posture.posture_stiffness`).
     """
     gains = new(GAINS)
     gains.P, gains.Kp, gains.fixed_kp, gains.kp_rate, gains.k1 = P, Kp, fixed_kp, kp_rate, k1
@@ -187,6 +199,10 @@ def new_gains(
     gains.Gamma_inv, gains.observer, gains.observer_rate = Gamma_inv, observer, observer_rate
     gains.limits, gains.threshold, gains.max_damping = limits, threshold, max_damping
     gains.decay, gains.delta = decay, delta
+    gains.limit_low, gains.limit_high, gains.limit_margin, gains.limit_stiffness = (
+        limit_low, limit_high, limit_margin, limit_stiffness
+    )
+    gains.D_floor = D_floor
     return gains
 
 

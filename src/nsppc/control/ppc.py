@@ -7,7 +7,8 @@ measured state ``(q, q̇)``:
 2. desired error velocity ``ė_d = e ρ̇/ρ − k1 ρ ξ`` (eq. 28, sign of ``k1`` corrected) and ``z = ė − ė_d`` (eq. 25);
 3. task acceleration ``ë_c = ė̇_d − Mx⁻¹((Cx + Kp) z + L̇ P ξ/ρ) + J M⁻¹ τ̂`` (eq. 26 with the ``L̇ξ/ρ`` sign and
    the observer term corrected, ``Cx = ½ Ṁx``);
-4. null-space acceleration ``λ̇_c = −Mλ⁻¹((Cλ + Kλ) λ + Zᵀ Kv q̃)`` (eq. 32 corrected, ``Cλ = ½ Ṁλ``, λ_d = 0);
+4. null-space acceleration ``λ̇_c = −Mλ⁻¹((Cλ + Kλ) λ + Zᵀ (Kv q̃ + ∂U/∂q))`` (eq. 32 corrected, ``Cλ = ½ Ṁλ``,
+   λ_d = 0; ``Kv`` floored, ``U`` the joint-limit potential: §6.1, not in the paper);
 5. ``q̈_c = J#(ë_c − b) + Z(λ̇_c − Ż# q̇)`` (eq. 17) and ``τ = M q̈_c + C q̇ + g`` (eq. 11 without ``τ_d``).
 
 The closed loop is ``Mx ż = −(½Ṁx + Kp) z − L̇Pξ/ρ + J#ᵀ τ̃`` and ``ξ̇ = L̇ z/ρ − k1 L̇ ξ``, with Lyapunov function
@@ -41,6 +42,7 @@ from nsppc.control.law_data import (
 )
 from nsppc.control.law_work import new_work
 from nsppc.control.observers import AdaptiveObserver, DisturbanceObserver, MomentumObserver, NoObserver
+from nsppc.control.posture import PostureGains, posture_gains
 from nsppc.control.ppc_params import PPCParams, diagonal_gain, gain_matrix
 from nsppc.control.protocol import Command, Diagnostics, check_measured_state, measured_state, register_controller
 from nsppc.control.reference import Plan, Reference, RefSample
@@ -98,6 +100,8 @@ class PPCController:
         self.observer: DisturbanceObserver = NoObserver(n)
         self.Gamma_inv: FloatArray | None = None
         self.Kv = np.zeros((n, n))
+        #: The posture terms of the null space (Kv, its floor's damping, the joint-limit potential), set at reset.
+        self.posture_gains: PostureGains | None = None
         self.posture = np.zeros(robot.nq)
         self._q_shape, self._v_shape = (robot.nq,), (robot.nv,)
         self._next_restart = 0
@@ -151,11 +155,9 @@ class PPCController:
         rotation = terms.rotation if self.robot.task == "pose" else None
         self.plan = self.reference.plan(t, terms.x, rotation)
         self.posture = np.array(self._posture_d if self._posture_d is not None else q, dtype=float)
-        if self._kv_fixed is not None:
-            self.Kv = self._kv_fixed
-        else:
-            M_posture = self.robot.terms(self.posture, np.zeros(self.robot.nv)).M
-            self.Kv = p.null_frequency**2 * M_posture
+        # Kv (ω² M(q_d), floored), the floor's damping and the joint-limit potential (docs/derivation.md §6.1)
+        self.posture_gains = posture_gains(self.robot, self.posture, p, self._kv_fixed)
+        self.Kv = self.posture_gains.Kv
         # 1 / (J M⁻¹ Jᵀ)_ii is the inertia felt along task row i when the other rows are free (<= Mx_ii); damped
         # like the inverses near a singularity, so that a singular start gives finite weights.
         sigma_min = float(np.linalg.svd(terms.J, compute_uv=False)[-1])
@@ -201,13 +203,14 @@ class PPCController:
         p = self.params
         n, m = self.robot.nv, self.robot.task_dim
         r = n - m
+        assert self.posture_gains is not None  # made by reset, before this
         self._gains: dict[str, Any] = {
             "P": np.array(self.P, dtype=float),
             "Kp": np.eye(m) if self._kp is None else np.array(self._kp, dtype=float),
             "fixed_kp": self._kp is not None,
             "kp_rate": float(p.kp_rate),
             "k1": float(p.k1),
-            "Kv": np.ascontiguousarray(self.Kv, dtype=float),
+            **dataclasses.asdict(self.posture_gains),  # Kv, D_floor and the joint-limit potential (§6.1)
             "Klam": np.zeros((r, r)) if self._klam is None else np.array(self._klam, dtype=float),
             "fixed_klam": self._klam is not None,
             "null_rate": 2.0 * p.null_damping * p.null_frequency,  # Kλ = 2ζω Mλ (docs/derivation.md §1)

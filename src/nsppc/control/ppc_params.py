@@ -104,7 +104,18 @@ class PPCParams:
             ``Γ⁻¹ = observer_rate · M(q0)`` at reset.
         observer_rate: Rate of the inertia-scaled adaptive observer [1/s].
         momentum_gain: Rate ``K_O`` of the momentum observer [1/s].
-        null_frequency: Natural frequency of the null-space posture spring [rad/s]: ``Kv = ω² M(q_d)``.
+        null_frequency: Natural frequency of the null-space posture spring [rad/s]: ``Kv = ω² M(q_d)``, with
+            the floor :attr:`kv_floor` on its diagonal.
+        kv_floor: Least posture stiffness of a revolute joint [N m/rad] (the diagonal of ``Kv`` is raised to it;
+            ``docs/derivation.md`` §6.1). An inertia-scaled spring alone is far too soft on light arms.
+        kv_floor_prismatic: Least posture stiffness of a prismatic joint [N/m].
+        max_null_step: Largest ``sqrt(kv_floor / M_ii) · control_period`` the floor may give a joint [-]: on a
+            very light joint the floor is lowered to what the sampled loop holds (no cap without a
+            ``control_period``).
+        joint_limit_margin: Margin ``β`` of the joint-limit potential as a fraction of each joint's range [-]
+            (§6.1): within ``β`` of a limit a spring of stiffness ``joint_limit_gain · Kv_ii`` pushes the joint
+            back, in the null space. 0 turns the potential off.
+        joint_limit_gain: The potential's stiffness over the posture stiffness ``Kv_ii`` [-].
         null_damping: Damping ratio of the null space: ``Kλ = 2 ζ ω Mλ(q)``.
         kv: Joint stiffness ``Kv`` (eq. 32) [N m/rad] overriding :attr:`null_frequency`.
         klam: Null-space damping ``Kλ`` (eq. 32) overriding :attr:`null_damping` (r×r).
@@ -140,6 +151,11 @@ class PPCParams:
     momentum_gain: float = 50.0
     null_frequency: float = 8.0
     null_damping: float = 1.0
+    kv_floor: float = 50.0
+    kv_floor_prismatic: float = 500.0
+    max_null_step: float = 0.1
+    joint_limit_margin: float = 0.1
+    joint_limit_gain: float = 10.0
     kv: Gain | None = None
     klam: Gain | None = None
     posture: tuple[float, ...] | None = None
@@ -170,6 +186,15 @@ class PPCParams:
         _positive(self.momentum_gain, "momentum_gain", "[1/s]")
         _positive(self.null_frequency, "null_frequency", "[rad/s]")
         _positive(self.null_damping, "null_damping", "[-]")
+        _positive(self.max_null_step, "max_null_step", "[-]")
+        for name, unit in (("kv_floor", "[N m/rad]"), ("kv_floor_prismatic", "[N/m]"), ("joint_limit_gain", "[-]")):
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise ControllerError(f"{name} must be >= 0 {unit}, got {getattr(self, name)}")
+        if not (np.isfinite(self.joint_limit_margin) and 0 <= self.joint_limit_margin < 0.5):
+            raise ControllerError(
+                "joint_limit_margin must be in [0, 0.5) (a fraction of each joint's range), "
+                f"got {self.joint_limit_margin}"
+            )
         _positive(self.orientation_rho_inf, "orientation_rho_inf", "[rad]")
         for name in ("kp", "gamma", "kv", "klam", "barrier_weight"):
             check_gain(getattr(self, name), name)

@@ -1,0 +1,193 @@
+"""The null space's posture: the spring ``Kv`` with its stiffness floor, and the joint-limit potential.
+
+Both act through ``Zᵀ`` in eq. (32) (``docs/derivation.md`` §6.1), so the task keeps priority: they shape only
+the motions that leave the end effector where it is.
+
+* :func:`posture_stiffness`: ``Kv = ω² M(q_d)`` (§1) with a floor on its diagonal in physical units
+  ([N m/rad] on revolute joints, [N/m] on prismatic ones), so that a push on a light arm's body turns it by a
+  bounded angle; the floor of a joint is capped at the stiffness the sampled loop can hold on that joint's
+  inertia (``M_ii (max_null_step / dt)²``), so light links stay stable. The floor's share ``ΔK_i`` of the
+  diagonal gets its own damping ``D_i = 2ζ sqrt(ΔK_i M_ii)``, projected into the null space as
+  ``Kλ_D = Zᵀ D Z``: ``Kλ = 2ζω Mλ`` alone would leave a floored light joint with a damping ratio of ``ζ ω / ω_i``.
+* :func:`limit_gains` and :func:`limit_potential`: ``U(q) = Σ_i ½ k_i (β_i − d_i)²`` while the distance ``d_i``
+  of joint ``i`` to one of its limits is below the margin ``β_i`` (zero elsewhere, continuous at ``d_i = β_i``);
+  its gradient joins ``Kv q̃`` in eq. (32). ``U`` is bounded (``½ k_i β_i²`` at a limit), so it keeps a joint
+  off its limit against a bounded push but cannot promise it against any push: the task has priority.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from nsppc.control.linalg import kernel
+from nsppc.model.info import effort_unit
+
+if TYPE_CHECKING:
+    from nsppc.control.ppc_params import PPCParams
+    from nsppc.model.robot import Robot
+
+__all__ = ["PostureGains", "limit_gains", "limit_potential", "posture_gains", "posture_stiffness"]
+
+FloatArray = np.ndarray[Any, np.dtype[np.float64]]
+BoolArray = np.ndarray[Any, np.dtype[np.bool_]]
+
+
+def posture_stiffness(
+    M_posture: FloatArray,
+    prismatic: BoolArray,
+    frequency: float,
+    floor: float,
+    floor_prismatic: float,
+    max_frequency: float | None,
+    damping_ratio: float,
+) -> tuple[FloatArray, FloatArray]:
+    """``Kv = ω² M(q_d) + diag(ΔK)``, ``ΔK_i = max(0, k_min,i − ω² M_ii(q_d))`` [N m/rad, N/m], and ``D``.
+
+    Adding a non-negative diagonal keeps ``Kv`` symmetric positive definite.
+
+    Args:
+        M_posture: The joint-space inertia at the posture ``q_d`` ``(n, n)``.
+        prismatic: Which joints are prismatic ``(n,)``.
+        frequency: ``ω`` of the inertia-scaled spring [rad/s].
+        floor: Least diagonal stiffness of a revolute joint [N m/rad].
+        floor_prismatic: Least diagonal stiffness of a prismatic joint [N/m].
+        max_frequency: Highest ``sqrt(k_min,i / M_ii)`` the floor may give a joint [rad/s] (``None``: no cap).
+        damping_ratio: ``ζ`` of the floor's damping [-].
+
+    Returns:
+        ``Kv`` ``(n, n)`` and the floor's joint damping ``D = 2ζ sqrt(ΔK M_ii)`` ``(n,)`` [N m s/rad, N s/m].
+    """
+    Kv = frequency**2 * np.array(M_posture, dtype=float)
+    inertia = np.diag(M_posture)
+    k_min = np.where(prismatic, floor_prismatic, floor)
+    if max_frequency is not None:
+        k_min = np.minimum(k_min, max_frequency**2 * inertia)  # what the sampled loop holds on a light joint
+    added = np.maximum(0.0, k_min - np.diag(Kv))
+    return Kv + np.diag(added), 2.0 * damping_ratio * np.sqrt(added * inertia)
+
+
+def limit_gains(
+    lower: FloatArray, upper: FloatArray, posture: FloatArray, Kv: FloatArray, margin: float, gain: float
+) -> dict[str, FloatArray]:
+    """The joint-limit potential's arrays for :func:`limit_potential`, in posture-error coordinates.
+
+    Args:
+        lower: Lower position limits per joint ``(n,)`` [rad or m] (``-inf`` for none).
+        upper: Upper limits ``(n,)`` [rad or m] (``inf`` for none).
+        posture: The posture ``q_d`` in the same coordinates ``(n,)`` (1-DOF joints: their angle or offset;
+            anything for a joint without limits).
+        Kv: The posture stiffness ``(n, n)``.
+        margin: The margin ``β_i`` as a fraction of joint ``i``'s range [-].
+        gain: ``k_i / Kv_ii`` [-].
+
+    Returns:
+        ``limit_low = lower − q_d`` and ``limit_high = upper − q_d`` (so ``d_i = q̃_i − limit_low_i`` and
+        ``limit_high_i − q̃_i``), ``limit_margin`` ``β_i`` [rad or m] (0 without limits) and ``limit_stiffness``
+        ``k_i`` [N m/rad or N/m].
+
+    A posture within a margin of a limit, or beyond it, is allowed: the joint then rests where the spring and
+    the potential balance.
+    """
+    limited = np.isfinite(lower) & np.isfinite(upper)
+    span = np.where(limited, upper - lower, 0.0)
+    return {
+        "limit_low": np.where(limited, lower - posture, -np.inf),
+        "limit_high": np.where(limited, upper - posture, np.inf),
+        "limit_margin": margin * span,
+        "limit_stiffness": np.where(limited, gain * np.diag(Kv), 0.0),
+    }
+
+
+@kernel
+def limit_potential(
+    q_tilde: FloatArray, low: FloatArray, high: FloatArray, margin: FloatArray, stiffness: FloatArray, grad: FloatArray
+) -> float:
+    """``U(q)`` of the joint-limit potential and its gradient ``∂U/∂q`` into ``grad`` [N m or N].
+
+    Args:
+        q_tilde: The posture error ``q̃ = q ⊖ q_d`` ``(n,)`` [rad or m].
+        low: ``lower − q_d`` ``(n,)``; ``d_low = q̃ − low`` is the distance to the lower limit.
+        high: ``upper − q_d`` ``(n,)``; ``d_high = high − q̃``.
+        margin: ``β`` ``(n,)`` [rad or m].
+        stiffness: ``k`` ``(n,)`` [N m/rad or N/m].
+        grad: Out: ``∂U/∂q`` ``(n,)``.
+
+    Returns:
+        ``U`` [J].
+    """
+    U = 0.0
+    for i in range(q_tilde.shape[0]):
+        grad[i] = 0.0
+        d_low = q_tilde[i] - low[i]
+        if d_low < margin[i]:  # within β of the lower limit (or beyond it): pushed up
+            gap = margin[i] - d_low
+            grad[i] -= stiffness[i] * gap
+            U += 0.5 * stiffness[i] * gap * gap
+        d_high = high[i] - q_tilde[i]
+        if d_high < margin[i]:  # within β of the upper limit: pushed down
+            gap = margin[i] - d_high
+            grad[i] += stiffness[i] * gap
+            U += 0.5 * stiffness[i] * gap * gap
+    return U
+
+
+@dataclass(frozen=True)
+class PostureGains:
+    """The posture terms of the null space, fixed at reset (see the module docstring).
+
+    Attributes:
+        Kv: Posture stiffness ``(n, n)`` [N m/rad, N/m] (eq. 32), floored.
+        D_floor: The floor's joint damping ``(n,)`` [N m s/rad, N s/m].
+        limit_low: ``lower − q_d`` ``(n,)`` [rad or m] (``-inf``: no limit).
+        limit_high: ``upper − q_d`` ``(n,)`` [rad or m] (``inf``: no limit).
+        limit_margin: ``β`` ``(n,)`` [rad or m].
+        limit_stiffness: ``k`` ``(n,)`` [N m/rad or N/m].
+    """
+
+    Kv: FloatArray
+    D_floor: FloatArray
+    limit_low: FloatArray
+    limit_high: FloatArray
+    limit_margin: FloatArray
+    limit_stiffness: FloatArray
+
+    def limit_force(self, q_tilde: FloatArray) -> tuple[float, FloatArray]:
+        """``U`` [J] and ``∂U/∂q`` [N m or N] of the joint-limit potential at the posture error ``q̃``."""
+        grad = np.zeros(len(q_tilde))
+        U = limit_potential(
+            np.ascontiguousarray(q_tilde, dtype=float), self.limit_low, self.limit_high, self.limit_margin,
+            self.limit_stiffness, grad,
+        )  # fmt: skip
+        return float(U), grad
+
+
+def posture_gains(robot: Robot, posture: FloatArray, params: PPCParams, Kv_fixed: FloatArray | None) -> PostureGains:
+    """The posture terms for the posture ``q_d`` (``nq`` numbers) of ``robot`` under ``params``.
+
+    Args:
+        robot: The robot (its inertia at ``q_d``, its joints' kinds and limits).
+        posture: ``q_d``.
+        params: ``null_frequency``, ``null_damping``, the floor, ``control_period`` and the potential's values;
+            with ``params.klam`` (the whole null-space damping given) the floor adds no damping of its own.
+        Kv_fixed: A stiffness given by the user (``params.kv``), used as it is (no floor, no floor damping).
+    """
+    n = robot.nv
+    if Kv_fixed is not None:
+        Kv, D_floor = np.array(Kv_fixed, dtype=float), np.zeros(n)
+    else:
+        M_posture = robot.terms(posture, np.zeros(n)).M
+        prismatic = np.array([effort_unit(robot.model, j) == "N" for j in range(n)])
+        max_frequency = None if params.control_period is None else params.max_null_step / params.control_period
+        Kv, D_floor = posture_stiffness(
+            M_posture, prismatic, params.null_frequency, params.kv_floor, params.kv_floor_prismatic, max_frequency,
+            params.null_damping,
+        )  # fmt: skip
+    if params.klam is not None:
+        D_floor = np.zeros(n)
+    angles = robot.difference(robot.neutral(), posture)  # q_d per joint [rad or m]
+    limits = robot.joint_limits
+    arrays = limit_gains(limits.lower, limits.upper, angles, Kv, params.joint_limit_margin, params.joint_limit_gain)
+    return PostureGains(Kv=np.ascontiguousarray(Kv), D_floor=D_floor, **arrays)
