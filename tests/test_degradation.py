@@ -52,8 +52,13 @@ def test_known_control_period_caps_the_barrier_and_the_check_runs_on_the_measure
 
 
 def test_funnel_widens_instead_of_failing_and_reports_it() -> None:
-    """The paper's P = I on the Panda's pose task diverged within 0.1 s at 1 ms; widening keeps it alive."""
-    robot, controller, reference = panda_pose_controller(PPCParams(barrier_weight=1.0, control_period=1e-3))
+    """The paper's P = I on the Panda's pose task diverged within 0.1 s at 1 ms; widening keeps it alive.
+
+    With the paper's adaptive observer: with the momentum observer (the default) or none, this barrier, far too
+    stiff for the period, drives the wrist to 2000 rad/s at 0.33 s before a widening can help (measured).
+    """
+    params = PPCParams(barrier_weight=1.0, control_period=1e-3, observer="adaptive")
+    robot, controller, reference = panda_pose_controller(params)
     plan_holds = reference.plan(0.0, robot.task_position(PANDA_READY), np.eye(3)).holds
     sim = Simulator(
         robot, 1e-3, 2.5e-4, "rk4", [PointForce("panda_link4", [0, 0, 0], [0, 20, 0], window=Windows(plan_holds))]
@@ -98,7 +103,7 @@ def test_widening_survives_a_kick_that_clamping_flags(planar: Robot) -> None:
 def test_torque_limits_clip_the_command_and_freeze_the_adaptive_observer(planar: Robot) -> None:
     q0 = planar.solve_ik([0.4, 2.0], [0.5, 1.3, 1.3])
     limits = (2000.0, 1000.0, 500.0)  # the step saturates (the defaults ask ~10 kN m), the hold does not
-    params = PPCParams(torque_limits=limits, control_period=1e-3)
+    params = PPCParams(torque_limits=limits, control_period=1e-3, observer="adaptive")
     controller = PPCController(planar, Setpoints([[0.6, 2.2]], move_time=1.0, hold_time=0.5, profile="step"), params)
     sim = Simulator(planar, 1e-3, 2.5e-4, "rk4", [JointTorque([-10.0, -20.0, 10.0], Window(0.0))])
     log = sim.run(controller, q0, np.zeros(3), 1.5)
@@ -115,9 +120,29 @@ def test_torque_limits_clip_the_command_and_freeze_the_adaptive_observer(planar:
     assert np.any(np.abs(tau_hat[learning] - tau_hat[learning - 1]).sum(axis=1) > 0)
 
 
+def test_a_torque_rate_limit_bounds_every_change_of_the_command(planar: Robot) -> None:
+    q0 = planar.solve_ik([0.4, 2.0], [0.5, 1.3, 1.3])
+    limits, rate = (2000.0, 1000.0, 500.0), 1e5  # [N m], [N m/s]: 100 N m per 1 ms period
+    params = PPCParams(torque_limits=limits, torque_rate_limit=rate, control_period=1e-3, observer="adaptive")
+    controller = PPCController(planar, Setpoints([[0.6, 2.2]], move_time=1.0, hold_time=0.5, profile="step"), params)
+    sim = Simulator(planar, 1e-3, 2.5e-4, "rk4", [JointTorque([-10.0, -20.0, 10.0], Window(0.0))])
+    log = sim.run(controller, q0, np.zeros(3), 1.5)
+    assert log.diverged is None
+    changes = np.abs(np.diff(log.tau_cmd, axis=0))
+    assert changes.max() <= rate * 1e-3 + 1e-9  # never faster than the limit ...
+    assert changes.max() >= rate * 1e-3 - 1e-9  # ... which the step change of the set point reaches
+    assert np.all(np.abs(log.tau_cmd) <= np.array(limits) + 1e-12)
+    saturated = log.diagnostics["saturated"] == 1.0
+    tau_hat = log.diagnostics["tau_hat"]
+    frozen = np.flatnonzero(saturated[1:]) + 1  # a rate-clipped step learns nothing either
+    np.testing.assert_array_equal(tau_hat[frozen], tau_hat[frozen - 1])
+    assert not saturated[-200:].any()  # the hold is smooth: no clipping
+
+
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
+        ({"torque_rate_limit": (100.0, 0.0, 5.0)}, r"torque_rate_limit\[1\] must be > 0 \[N m/s\]"),
         ({"funnel_recovery": "ignore"}, r"unknown funnel_recovery 'ignore'; choose one of widen, clamp"),
         ({"widen_factor": 0.5}, r"widen_factor must be >= 1"),
         ({"control_period": 0.0}, r"control_period must be > 0 \[s\]"),
@@ -132,3 +157,5 @@ def test_invalid_degradation_settings(kwargs: dict[str, object], message: str) -
 def test_torque_limits_of_the_wrong_length(planar: Robot) -> None:
     with pytest.raises(ControllerError, match=r"torque_limits must have 3 entries"):
         PPCController(planar, Setpoints([[0.4, 2.0]]), PPCParams(torque_limits=(1.0, 2.0)))
+    with pytest.raises(ControllerError, match=r"torque_rate_limit must have 1 or 3 entries"):
+        PPCController(planar, Setpoints([[0.4, 2.0]]), PPCParams(torque_rate_limit=(1.0, 2.0)))

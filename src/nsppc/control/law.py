@@ -9,7 +9,7 @@
 5. the observer ``τ̂`` (eq. 31 or the momentum observer, §5);
 6. the task force ``f = Mx (ë_c − b)`` (eq. 26 corrected);
 7. the null-space torque ``M Z (λ̇_c − Ż# q̇)`` (eq. 32 corrected, in joint space: §12);
-8. the torque ``τ = Jᵀ f + M Z (λ̇_c − Ż# q̇) + C q̇ + g`` (eqs. 11, 17), clipped to the limits (§11).
+8. the torque ``τ = Jᵀ f + M Z (λ̇_c − Ż# q̇) + C q̇ + g`` (eqs. 11, 17), clipped to the torque and rate limits (§11).
 
 Each helper implements one of those steps on named arrays; the records it reads (``gains``, ``model``,
 ``state``, ``out``) are described in :mod:`nsppc.control.law_data`. The same source runs compiled (Numba) and
@@ -272,22 +272,28 @@ def null_space_torque(gains: Any, model: Any, state: Any, v: FloatArray, w: Any,
 
 
 @kernel
-def torque(gains: Any, state: Any, w: Any, tau_null: FloatArray, tau: FloatArray) -> bool:
+def torque(gains: Any, state: Any, w: Any, tau_null: FloatArray, tau: FloatArray, dt: float) -> bool:
     """Step 8, §2 and §11: ``τ = Jᵀ f + M Z(λ̇_c − Ż# q̇) + C q̇ + g`` (eqs. 11, 17; ``M J# = Jᵀ Mx``), clipped.
 
-    When a joint is clipped, the adaptive observer's last update is taken back (conditional-integration
-    anti-windup) and the task force uses the estimate before it.
+    The step's torque box is the torque limits, narrowed to ``τ_prev ± rate_limit · dt`` around the previous
+    command (not at the first step after a reset, ``dt = 0``). When a joint is clipped, the adaptive observer's
+    last update is taken back (conditional-integration anti-windup) and the task force uses the estimate before it.
 
     Returns:
-        Whether the torque was clipped to the limits.
+        Whether the torque was clipped to the box.
     """
     n = tau.shape[0]
-    limits, J_e, nle, tau_previous = gains.limits, w.J_e, w.nle, state.tau_previous
+    limits, rate_limits, J_e, nle, tau_previous = gains.limits, gains.rate_limits, w.J_e, w.nle, state.tau_previous
+    lower, upper = w.tau_lower, w.tau_upper
     mat_t_vec(J_e, w.f, tau)
     saturated = False
     for i in range(n):
+        lower[i], upper[i] = -limits[i], limits[i]
+        if dt > 0.0:  # |τ − τ_prev| ≤ rate_limit · dt [N m]
+            lower[i] = max(lower[i], tau_previous[i] - rate_limits[i] * dt)
+            upper[i] = min(upper[i], tau_previous[i] + rate_limits[i] * dt)
         tau[i] += tau_null[i] + nle[i]
-        if tau[i] > limits[i] or tau[i] < -limits[i]:
+        if tau[i] > upper[i] or tau[i] < lower[i]:
             saturated = True
     if saturated:
         tau_hat, task_force_hat, change, Jt_change = w.tau_hat, w.task_force_hat, w.force_hat_change, w.Jt_change
@@ -298,7 +304,7 @@ def torque(gains: Any, state: Any, w: Any, tau_null: FloatArray, tau: FloatArray
             change[a], task_force_hat[a] = change[a] - task_force_hat[a], change[a]
         mat_t_vec(J_e, change, Jt_change)
         for i in range(n):
-            tau[i] = min(max(tau[i] + Jt_change[i], -limits[i]), limits[i])
+            tau[i] = min(max(tau[i] + Jt_change[i], lower[i]), upper[i])
     for i in range(n):
         tau_previous[i] = tau[i]
     return saturated
@@ -368,6 +374,6 @@ def control_step(law: Any, reference: Any, v: FloatArray, q_or_error: FloatArray
     observe(gains, state, v, dt, w)  # 5. τ̂ (eq. 31 or the momentum observer) and J#ᵀτ̂
     task_force(gains, w)  # 6. f = Mx (ë_c − b) (eq. 26)
     null_space_torque(gains, model, state, v, w, out.tau_null)  # 7. M Z (λ̇_c − Ż# q̇) (eq. 32)
-    saturated = torque(gains, state, w, out.tau_null, out.tau)  # 8. τ (eqs. 11, 17), clipped (§11)
+    saturated = torque(gains, state, w, out.tau_null, out.tau, dt)  # 8. τ (eqs. 11, 17), clipped (§11)
     V = diagnose(gains, state, w, out, inside, sigma_min, mu2, saturated)
     return DONE if math.isfinite(V) else NOT_FINITE

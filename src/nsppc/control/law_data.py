@@ -106,7 +106,7 @@ if COMPILED:
         _GainsType,
         P=vector, Kp=matrix, fixed_kp=types.boolean, kp_rate=types.float64, k1=types.float64,
         Kv=matrix, Klam=matrix, fixed_klam=types.boolean, null_rate=types.float64,
-        Gamma_inv=matrix, observer=types.int64, observer_rate=types.float64, limits=vector,
+        Gamma_inv=matrix, observer=types.int64, observer_rate=types.float64, limits=vector, rate_limits=vector,
         threshold=types.float64, max_damping=types.float64, decay=types.float64, delta=types.float64,
         limit_low=vector, limit_high=vector, limit_margin=vector, limit_stiffness=vector, D_floor=vector,
     )  # fmt: skip
@@ -156,6 +156,7 @@ def new_gains(
     observer: int,
     observer_rate: float,
     limits: FloatArray,
+    rate_limits: FloatArray,
     threshold: float,
     max_damping: float,
     decay: float,
@@ -182,6 +183,7 @@ def new_gains(
         observer: The observer's kind (:data:`nsppc.control.observers.ADAPTIVE`, ...).
         observer_rate: The momentum observer's rate ``K_O`` [1/s].
         limits: Torque limits ``(n,)`` [N m] (``inf`` for none).
+        rate_limits: Torque-rate limits ``(n,)`` [N m/s] (``inf`` for none).
         threshold: σ_min(J) below which the inverses are damped (§8).
         max_damping: The damping ``μ`` at σ_min = 0 (§8).
         decay: The funnel's decay rate ``a`` (eq. 19) [1/s].
@@ -197,7 +199,7 @@ def new_gains(
     gains.P, gains.Kp, gains.fixed_kp, gains.kp_rate, gains.k1 = P, Kp, fixed_kp, kp_rate, k1
     gains.Kv, gains.Klam, gains.fixed_klam, gains.null_rate = Kv, Klam, fixed_klam, null_rate
     gains.Gamma_inv, gains.observer, gains.observer_rate = Gamma_inv, observer, observer_rate
-    gains.limits, gains.threshold, gains.max_damping = limits, threshold, max_damping
+    gains.limits, gains.rate_limits, gains.threshold, gains.max_damping = limits, rate_limits, threshold, max_damping
     gains.decay, gains.delta = decay, delta
     gains.limit_low, gains.limit_high, gains.limit_margin, gains.limit_stiffness = (
         limit_low, limit_high, limit_margin, limit_stiffness

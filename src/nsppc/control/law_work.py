@@ -28,7 +28,8 @@ WORK_FIELDS: dict[str, int] = {
     "minus_Mx_dot_z": 1, "Kp_z": 1, "Mx_target": 1, "f": 1, "c_v": 1, "Z_lam": 1, "M_Z_lam": 1, "lam": 1,
     "g_m": 1, "Zdot_lam": 1, "JM_Z_lam": 1, "JM_v": 1, "w": 1, "Mdot_Z_lam": 1, "Jdot_JM_Z_lam": 1, "Kv_q": 1,
     "Jdot_JM_v": 1, "y": 1, "Klam_lam": 1, "c_y": 1, "Jt_change": 1, "lower": 2, "upper": 2, "Mdot_Y_Mx_z": 1,
-    "Y_inner": 1, "Mdot_v": 1, "grad_U": 1, "U_limits": 1, "D_Z_lam": 1, "Zt_D_Z_lam": 1,
+    "Y_inner": 1, "Mdot_v": 1, "grad_U": 1, "U_limits": 1, "D_Z_lam": 1, "Zt_D_Z_lam": 1, "tau_lower": 1,
+    "tau_upper": 1,
 }  # fmt: skip
 
 if COMPILED:
@@ -87,6 +88,7 @@ def new_work(n: int, m: int) -> Any:
     work.Klam_lam, work.c_y = np.zeros(r), np.zeros(m)
     work.grad_U, work.U_limits = np.zeros(n), np.zeros(1)  # the joint-limit potential's gradient and value U
     work.D_Z_lam, work.Zt_D_Z_lam = np.zeros(n), np.zeros(r)  # the stiffness floor's damping D Zλ and Zᵀ D Zλ
-    # 8. the torque's change under anti-windup; the funnel's bounds
+    # 8. the torque's change under anti-windup, the step's torque box (limits and rate); the funnel's bounds
     work.Jt_change, work.lower, work.upper = np.zeros(n), np.zeros((1, m)), np.zeros((1, m))
+    work.tau_lower, work.tau_upper = np.zeros(n), np.zeros(n)
     return work

@@ -69,9 +69,9 @@ class PPCController:
     observer's ``τ̂_d``), ``task_force_hat`` (``J#ᵀ τ̂``, the estimate's task-space force), ``margin`` (smallest
     distance to a funnel bound divided by ρ), ``inside`` (1.0 or 0.0), ``V`` (``½ξᵀPξ + ½zᵀMx z``, the task
     Lyapunov terms the controller can compute; add ``½ τ̃ᵀ Γ τ̃`` with the true ``τ_d`` for the full function),
-    ``V_null`` (``½λᵀMλλ + ½q̃ᵀKv q̃``), ``sigma_min`` (of ``J``), ``singular`` (1.0 when the inverses are damped),
+    ``V_null`` (``½λᵀMλλ + ½q̃ᵀKv q̃ + U``), ``sigma_min`` (of ``J``), ``singular`` (1.0 when the inverses are damped),
     ``segment`` (index of the current set point), ``widenings`` (how many times the funnel was widened so
-    far), ``saturated`` (1.0 when the torque was clipped to ``torque_limits``).
+    far), ``saturated`` (1.0 when the torque was clipped to ``torque_limits`` or ``torque_rate_limit``).
     """
 
     name = "ppc"
@@ -111,11 +111,12 @@ class PPCController:
         self._limits = None if p.torque_limits is None else np.asarray(p.torque_limits, dtype=float)
         if self._limits is not None and self._limits.shape != (n,):
             raise ControllerError(f"torque_limits must have {n} entries (one per joint), got {self._limits.size}")
-        self._row_inertia = np.ones(m)
-        self._rho_inf = np.ones(m)
-        self._slope0 = 1.0
-        self.widenings = 0
-        self._rho_inf_scale = 1.0
+        rates = p.torque_rate_limit
+        if rates is not None and np.size(rates) not in (1, n):
+            raise ControllerError(f"torque_rate_limit must have 1 or {n} entries (one per joint), got {np.size(rates)}")
+        self._rate_limits = np.broadcast_to(np.asarray(np.inf if rates is None else rates, dtype=float), (n,)).copy()
+        self._row_inertia, self._rho_inf, self._slope0 = np.ones(m), np.ones(m), 1.0
+        self.widenings, self._rho_inf_scale = 0, 1.0
         #: Messages of the sample-time check (also issued as :class:`nsppc.errors.NsppcWarning`).
         self.warnings: list[str] = []
         self._checked_period = False
@@ -218,6 +219,7 @@ class PPCController:
             "observer": int(self.observer.kind),
             "observer_rate": float(self.observer.rate),
             "limits": np.full(n, np.inf) if self._limits is None else np.array(self._limits, dtype=float),
+            "rate_limits": self._rate_limits.copy(),  # [N m/s], inf for none
             "threshold": float(p.singularity.threshold),
             "max_damping": float(p.singularity.max_damping),
             "decay": float(self.funnel_spec.decay),

@@ -136,6 +136,9 @@ class PPCParams:
         torque_limits: Actuator limits per joint [N m]; the torque is clipped to them and, while a joint is
             clipped, the adaptive observer stops integrating (conditional-integration anti-windup). ``None``:
             no limits.
+        torque_rate_limit: Largest change of the commanded torque per second [N m/s], one value or one per
+            joint: each command stays within ``rate · dt`` of the previous one (a Franka arm refuses commands
+            changing faster than 1000 N m/s), with the same anti-windup as :attr:`torque_limits`. ``None``: none.
     """
 
     funnel: FunnelSpec = field(default_factory=FunnelSpec)
@@ -165,6 +168,7 @@ class PPCParams:
     funnel_recovery: str = "widen"
     widen_factor: float = 2.0
     torque_limits: tuple[float, ...] | None = None
+    torque_rate_limit: float | tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         _positive(self.k1, "k1", "[1/s]")
@@ -180,6 +184,9 @@ class PPCParams:
         if self.torque_limits is not None:
             for i, limit in enumerate(self.torque_limits):
                 _positive(limit, f"torque_limits[{i}]", "[N m]")
+        if self.torque_rate_limit is not None:
+            for i, rate in enumerate(np.atleast_1d(np.asarray(self.torque_rate_limit, dtype=float))):
+                _positive(float(rate), f"torque_rate_limit[{i}]", "[N m/s]")
         _positive(self.kp_rate, "kp_rate", "[1/s]")
         _positive(self.barrier_frequency, "barrier_frequency", "[rad/s]")
         _positive(self.observer_rate, "observer_rate", "[1/s]")
