@@ -23,13 +23,14 @@ from nsppc.config import ExperimentConfig
 from nsppc.control.funnel import FunnelSpec
 from nsppc.control.protocol import Controller, controller_type
 from nsppc.control.reference import Plan, Setpoints
-from nsppc.errors import ConfigError, FunnelError, JointLimitError, NsppcError, RobotModelError
+from nsppc.errors import ConfigError, NsppcError, RobotModelError
 from nsppc.metrics import RunMetrics, compute_metrics
 from nsppc.metrics_series import task_errors
 from nsppc.model.configuration import as_configuration
 from nsppc.model.robot import Robot, as_task
 from nsppc.model.span import check_task_span
 from nsppc.outdir import prepare_output_dir, remove_run_outputs
+from nsppc.scenario_checks import check_reachable, check_rho0
 from nsppc.sim.contacts import contact_json
 from nsppc.sim.disturbances import Disturbance, JointTorque, PointForce, Window, Windows
 from nsppc.sim.simlog import SimLog
@@ -124,60 +125,6 @@ def _check_start_limits(config: ExperimentConfig, robot: Robot, q0: FloatArray) 
         raise ConfigError(f"{key}: the start is beyond a joint limit of {robot.name}: {joints}")
 
 
-def _check_reachable(config: ExperimentConfig, robot: Robot, plan: Plan, q0: FloatArray) -> None:
-    """Solve the IK of every set point in turn, inside the joint limits: an unreachable one is an error before the run.
-
-    So is one that the IK reaches only beyond a joint limit (:func:`nsppc.model.ik.solve_ik`): the message names the
-    set point, the joint and the limit.
-    """
-    q = q0
-    restarts = plan.restarts
-    hold_time = config.reference.hold_time
-    for i, point in enumerate(config.reference.points):
-        rotation = None
-        if robot.task == "pose":
-            rotation = plan.sample(restarts[i] + config.reference.move_time + 0.5 * hold_time).rotation
-        try:
-            q = robot.solve_ik(point, q, rotation)
-        except JointLimitError as error:
-            raise ConfigError(
-                f"reference.setpoints[{i}]: {list(point)} is reachable by {robot.name} only beyond a joint limit "
-                f"(from the previous set point's configuration): {error}"
-            ) from None
-        except RobotModelError:
-            raise ConfigError(
-                f"reference.setpoints[{i}]: {list(point)} is out of reach of {robot.name} "
-                f"(no configuration found from the previous set point's)"
-            ) from None
-
-
-def _check_rho0(config: ExperimentConfig, robot: Robot, plan: Plan, q0: FloatArray) -> None:
-    """A fixed ρ0 must exceed the error at each restart, or the controller could not start its funnel there.
-
-    The first restart uses the actual start error; later ones the jump of the desired position, assuming the
-    previous set point was reached (with ``profile: minjerk`` it is zero).
-    """
-    if config.funnel.rho0 is None:
-        return
-    from nsppc.control.task import task_error
-
-    funnel = config.funnel.for_task(robot.task_dim, config.orientation_rho_inf)
-    for i, restart in enumerate(plan.restarts):
-        if i == 0:
-            e0 = task_error(robot.terms(q0, np.zeros(robot.nv)), plan.sample(restart)).e
-        else:
-            e0 = np.zeros(robot.task_dim)
-            jump = plan.sample(restart - 1e-6).position - plan.sample(restart).position
-            e0[: len(jump)] = jump
-        try:
-            funnel.start(restart, e0)
-        except FunnelError:
-            raise ConfigError(
-                f"funnel.rho0: {config.funnel.rho0} is too small for the error at the start of set point {i}, "
-                f"|e| = {np.abs(e0).round(6).tolist()} (leave rho0 unset to choose it from the error there)"
-            ) from None
-
-
 def _disturbances(config: ExperimentConfig, plan: Plan, nv: int) -> list[Disturbance]:
     out: list[Disturbance] = []
     for i, d in enumerate(config.disturbances):
@@ -228,8 +175,8 @@ def build_scenario(config: ExperimentConfig) -> Scenario:
     except RobotModelError as error:
         raise ConfigError(f"robot.task: {error}") from None
     _check_start_limits(config, robot, q0)
-    _check_reachable(config, robot, plan, q0)
-    _check_rho0(config, robot, plan, q0)
+    check_reachable(config, robot, plan, q0)
+    check_rho0(config, robot, plan, q0)
 
     kind = controller_type(config.controller.type)
     params = config.controller.params
