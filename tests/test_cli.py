@@ -238,3 +238,12 @@ def test_the_progress_bar_says_what_follows_the_simulation(capsys: pytest.Captur
         bar(fraction)
     err = capsys.readouterr().err
     assert err.endswith("100%\ndemo: simulated; computing the metrics, writing the outputs\n")
+
+
+def test_run_prints_the_check_s_verdict_first_with_torque_limits(tmp_path: Path) -> None:
+    limited = nsppc("run", str(short_config(tmp_path, simulation__torque_limits=[2000, 2000, 2000])), "--no-plots")
+    assert limited.returncode == 0, limited.stderr
+    assert limited.stdout.splitlines()[0].startswith("check: fits; closest joint ")
+    free = nsppc("run", str(short_config(tmp_path)), "--out", str(tmp_path / "free"), "--no-plots")
+    assert free.returncode == 0 and not free.stdout.startswith("check:")  # no limits: nothing to check
+    assert json.loads((tmp_path / "free" / "metrics.json").read_text())["funnel_adapted"] is None

@@ -266,3 +266,10 @@ def test_continuous_joints_take_one_angle_each_in_the_posture(controller: str) -
     )
     with pytest.raises(ConfigError, match=message):
         build_scenario(parse(data))  # type: ignore[arg-type]
+
+
+def test_funnel_adapt_to_limits_is_a_boolean_off_by_default() -> None:
+    assert parse(BASE).adapt_to_limits is False  # type: ignore[attr-defined]
+    assert parse(with_changes("funnel.adapt_to_limits", True)).adapt_to_limits is True  # type: ignore[attr-defined]
+    with pytest.raises(ConfigError, match=r"^funnel.adapt_to_limits: expected true or false, got 'yes'"):
+        parse(with_changes("funnel.adapt_to_limits", "yes"))

@@ -1,4 +1,4 @@
-"""The ``nsppc`` command line: ``run CONFIG``, ``bench`` (``--robustness``, ``--speed``), ``sweep``, ``info``.
+"""The ``nsppc`` command line: ``run``, ``check``, ``bench`` (``--robustness``, ``--speed``), ``sweep``, ``info``.
 
 Errors of the library (bad config, bad URDF, ...) print one line on stderr and exit with status 1; a run that
 diverges writes its partial log and metrics, says so in one line, and exits with status 3; an interrupt exits
@@ -56,6 +56,7 @@ def _run(args: argparse.Namespace) -> int:
     from nsppc.experiment import run_experiment
 
     config = load_config(args.config)
+    config = _check_first(config)
     _compile_notice()
     out = Path(args.out) if args.out else Path("out") / config.name
     html = True if args.html else (False if args.no_html else None)
@@ -82,6 +83,32 @@ def _run(args: argparse.Namespace) -> int:
         print(f"nsppc: run diverged: {m.diverged_cause} (partial log and metrics written to {out})", file=sys.stderr)
         return 3
     return 0
+
+
+def _check_first(config: Any) -> Any:
+    """``nsppc check``'s verdict line before a run with actuator limits; the configuration to run (adapted funnel).
+
+    A run whose demand does not fit still runs (the limits clip it, and the run measures what that costs); without
+    any torque or rate limit there is nothing to check and nothing is printed.
+    """
+    limited = config.simulation.torque_limits is not None or getattr(config.simulation, "torque_rate_limit", None)
+    if not limited:
+        return config
+    from nsppc.check import check_config
+
+    report = check_config(config)
+    print(report.verdict, flush=True)
+    return report.config
+
+
+def _check(args: argparse.Namespace) -> int:
+    from nsppc.check import check_config, table
+    from nsppc.config import load_config
+
+    report = check_config(load_config(args.config))
+    print(table(report))
+    print(report.verdict)
+    return 0 if report.fits else 4
 
 
 def _limit_crossing(result: Any) -> str:
@@ -190,6 +217,7 @@ exit status:
        simulation
   2    bad command-line arguments (usage on stderr)
   3    run: the simulation diverged (its partial log.npz and metrics.json are written all the same)
+  4    check: the predicted joint torques do not fit simulation.torque_limits or torque_rate_limit
   130  interrupted (Ctrl-C; SIGTERM too for sweep)
 
 files written:
@@ -201,6 +229,7 @@ files written:
           --observers: observers.md, observers.csv, observers.json, and benchmarks/OBSERVERS.md if not --quick)
   sweep   DIR/results.parquet, DIR/report.md (with --keep-logs DIR/runs/<id>/)
   info    nothing (prints a robot's joints and frames)
+  check   nothing (prints the predicted torque demand per joint against the limits, and the verdict)
 """
 
 
@@ -224,6 +253,15 @@ def build_parser() -> argparse.ArgumentParser:
     group.add_argument("--no-html", action="store_true", help="do not write replay.html")
     run.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
     run.set_defaults(handler=_run)
+    check = commands.add_parser(
+        "check",
+        help="predict the joint torques a config demands against its torque limits, before any simulation",
+        description="Predict the joint torques the reference, the funnel's fastest admitted error and the "
+        "disturbances demand along the whole path (docs/check.md), print them per joint against "
+        "simulation.torque_limits and torque_rate_limit; exit 0 when they fit, 4 when they do not.",
+    )
+    check.add_argument("config", help="the experiment's YAML file (see configs/)")
+    check.set_defaults(handler=_check)
     bench = commands.add_parser(
         "bench",
         help="compare PPC with the baselines on the shipped scenarios",

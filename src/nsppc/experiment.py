@@ -155,6 +155,10 @@ def build_scenario(config: ExperimentConfig) -> Scenario:
         ConfigError: A value that only the built robot can check (vector lengths, reachability, link names).
         NsppcError: The robot, controller or simulator rejected a setting (with its own message).
     """
+    if config.adapt_to_limits:  # funnel.adapt_to_limits: the funnel slowed until the predicted torques fit
+        from nsppc.check import adapted_config
+
+        config = adapted_config(config)
     robot = build_robot(config)
     q0 = _initial_configuration(config, robot)
     v0 = np.zeros(robot.nv)
@@ -340,6 +344,7 @@ def run_experiment(
         **metrics.to_json_dict(),
         **contact_json(scenario.simulator, log),
         "warnings": list(getattr(scenario.controller, "warnings", [])),  # e.g. PPC's sample-time check
+        "funnel_adapted": scenario.config.funnel_adapted,  # nsppc.check's adapted funnel, or None
         "timings_s": timings,
     }
     atomic_write_bytes(metrics_path, (json.dumps(record, indent=2, allow_nan=False) + "\n").encode())

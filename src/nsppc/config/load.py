@@ -56,7 +56,7 @@ def parse_config(data: object, base: Path, name: str, source: Path | None = None
         raise ConfigError("reference: required section (setpoints or circle, move_time, hold_time, profile)")
     robot = parse_robot(top.raw("robot"), base)
     controller = parse_controller(top.raw("controller"))
-    funnel, orientation_rho_inf = parse_funnel(top.raw("funnel"))
+    funnel, orientation_rho_inf, adapt_to_limits = parse_funnel(top.raw("funnel"))
     reference = parse_reference(top.raw("reference"))
     entries = top.raw("disturbances", [])
     if entries is None:
@@ -83,6 +83,7 @@ def parse_config(data: object, base: Path, name: str, source: Path | None = None
         controller=controller,
         funnel=funnel,
         orientation_rho_inf=orientation_rho_inf,
+        adapt_to_limits=adapt_to_limits,
         reference=reference,
         disturbances=disturbances,
         obstacles=parsed,

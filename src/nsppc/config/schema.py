@@ -211,6 +211,10 @@ class ExperimentConfig:
         controller: The controller section.
         funnel: The scenario's funnel: PPC's funnel, and the bound every controller's metrics are judged by.
         orientation_rho_inf: ρ∞ of the pose task's orientation rows [rad].
+        adapt_to_limits: ``funnel.adapt_to_limits``: slow the funnel's decay until the torques predicted by
+            :mod:`nsppc.check` fit ``simulation.torque_limits`` (and ``torque_rate_limit``) before the run.
+        funnel_adapted: Set by :func:`nsppc.check.check_config` on the configuration it runs when it adapted the
+            funnel: ``decay`` and ``decay_configured`` [1/s] (``metrics.json``'s ``funnel_adapted``); else ``None``.
         reference: The reference section.
         disturbances: The disturbances.
         obstacles: Fixed obstacles the arm's body can touch (``simulation.engine: mujoco`` only).
@@ -225,6 +229,8 @@ class ExperimentConfig:
     funnel: FunnelSpec
     orientation_rho_inf: float
     reference: ReferenceConfig
+    adapt_to_limits: bool = False
+    funnel_adapted: dict[str, float] | None = field(default=None, compare=False)
     disturbances: tuple[DisturbanceConfig, ...] = ()
     obstacles: tuple[Obstacle, ...] = ()
     simulation: SimulationConfig = field(default_factory=SimulationConfig)

@@ -97,16 +97,18 @@ def parse_controller(data: object) -> ControllerConfig:
     return ControllerConfig(type=name, params=params)
 
 
-def parse_funnel(data: object) -> tuple[FunnelSpec, float]:
-    """The ``funnel`` section: the :class:`FunnelSpec` and ``orientation_rho_inf`` [rad].
+def parse_funnel(data: object) -> tuple[FunnelSpec, float, bool]:
+    """The ``funnel`` section: the :class:`FunnelSpec`, ``orientation_rho_inf`` [rad] and ``adapt_to_limits``.
 
     Raises:
-        ConfigError: A key :class:`FunnelSpec` does not have, or a value it rejects.
+        ConfigError: A key :class:`FunnelSpec` does not have, a value it rejects, or an ``adapt_to_limits`` that is
+            not true or false.
     """
     s = Section(data, "funnel")
     orientation_rho_inf = positive(s, "orientation_rho_inf", 0.05, "[rad]")
-    rest = {k: v for k, v in s.data.items() if k != "orientation_rho_inf"}
-    return parse_dataclass(FunnelSpec, rest, "funnel"), orientation_rho_inf
+    adapt = bool(s.take("adapt_to_limits", bool, False))
+    rest = {k: v for k, v in s.data.items() if k not in ("orientation_rho_inf", "adapt_to_limits")}
+    return parse_dataclass(FunnelSpec, rest, "funnel"), orientation_rho_inf, adapt
 
 
 def parse_reference(data: object) -> ReferenceConfig:
