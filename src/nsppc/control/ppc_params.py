@@ -99,7 +99,9 @@ class PPCParams:
         kp: Task damping ``Kp`` (eq. 26) as a scalar, diagonal or matrix [N s/m]; ``None`` uses
             ``Kp = kp_rate · Mx(q)`` at each step.
         kp_rate: Rate of the inertia-scaled ``Kp`` [1/s].
-        observer: ``"adaptive"`` (eq. 31), ``"momentum"`` (generalized momentum) or ``"none"``.
+        observer: ``"momentum"`` (generalized momentum, the default: it held tightest on every scenario and arm
+            of ``benchmarks/OBSERVERS.md``), ``"adaptive"`` (the paper's eq. 31, which held worse than no observer
+            on the paper's step scenario) or ``"none"``.
         gamma: The adaptive observer's ``Γ`` (eq. 31) as scalar, diagonal or matrix; ``None`` uses
             ``Γ⁻¹ = observer_rate · M(q0)`` at reset.
         observer_rate: Rate of the inertia-scaled adaptive observer [1/s].
@@ -148,7 +150,7 @@ class PPCParams:
     barrier_frequency: float = 100.0
     kp: Gain | None = None
     kp_rate: float = 20.0
-    observer: str = "adaptive"
+    observer: str = "momentum"
     gamma: Gain | None = None
     observer_rate: float = 1000.0
     momentum_gain: float = 50.0
