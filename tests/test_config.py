@@ -94,6 +94,39 @@ def test_paper_config_has_the_paper_gains() -> None:
         ("robot.urdf", "urdf/planar3", r"robot.urdf: urdf/planar3 is a directory \(at .*\), expected a .urdf file"),
         ("robot.x0", [0.4, float("inf")], r"robot.x0: not finite: \[0.4, inf\]"),
         ("robot.gravity", [0, float("-inf"), 0], r"robot.gravity: not finite"),
+        ("simulation.torque_rate_limit", 0, r"simulation.torque_rate_limit: must be > 0 \[N m/s\] .*, got 0$"),
+        (
+            "simulation.torque_rate_limit",
+            [100, -1, 100],
+            r"simulation.torque_rate_limit: must be > 0 .*\[100, -1, 100\]",
+        ),
+        (
+            "simulation.torque_rate_limit",
+            "fast",
+            r"torque_rate_limit: expected 'none', a number or one number per joint",
+        ),
+        ("simulation.torque_rate_limit", True, r"simulation.torque_rate_limit: expected 'none', a number .*, got True"),
+        (
+            "simulation.torque_rate_limit",
+            [100, "a", 1],
+            r"simulation.torque_rate_limit\[1\]: expected a number, got 'a'",
+        ),
+        (
+            "simulation.torque_rate_limit",
+            [],
+            r"simulation.torque_rate_limit: expected a number or one number per joint",
+        ),
+        ("simulation.torque_rate_limit", float("nan"), r"simulation.torque_rate_limit: expected 'none', a number"),
+        ("simulation.velocity_estimate", 50, r"simulation.velocity_estimate: expected 'none' or a mapping .*, got 50"),
+        ("simulation.velocity_estimate", {"cutoff_hz": 0}, r"velocity_estimate.cutoff_hz: must be > 0 \[Hz\], got 0.0"),
+        ("simulation.velocity_estimate", {"cutoff_hz": float("inf")}, r"velocity_estimate.cutoff_hz: must be > 0 \[Hz"),
+        ("simulation.velocity_estimate", {"cutoff_hz": "high"}, r"velocity_estimate.cutoff_hz: expected a number"),
+        ("simulation.velocity_estimate", {}, r"simulation.velocity_estimate.cutoff_hz: required"),
+        (
+            "simulation.velocity_estimate",
+            {"cutof_hz": 50},
+            r"simulation.velocity_estimate.cutof_hz: unknown key \(did you mean 'cutoff_hz'\?\)",
+        ),
     ],
 )
 def test_bad_values_name_the_key_path(path: str, value: object, message: str) -> None:
@@ -110,6 +143,11 @@ def test_bad_values_name_the_key_path(path: str, value: object, message: str) ->
         ("robot.q0", [0.1, 0.2], r"robot.q0: expected 3 values for planar3, got 2"),
         ("controller.kp", [1, 2, 3], r"controller: kp must be a scalar, 2 diagonal entries or 2x2"),
         ("simulation.physics_dt", 0.0003, r"physics_dt \(0.0003 s\) must divide dt \(0.001 s\)"),
+        (
+            "simulation.torque_rate_limit",
+            [100.0, 100.0],
+            r"simulation.torque_rate_limit: expected one number or 3 \(one per joint\) \[N m/s\], got 2",
+        ),
     ],
 )
 def test_errors_that_need_the_robot_are_raised_before_the_run(path: str, value: object, message: str) -> None:
@@ -273,3 +311,26 @@ def test_funnel_adapt_to_limits_is_a_boolean_off_by_default() -> None:
     assert parse(with_changes("funnel.adapt_to_limits", True)).adapt_to_limits is True  # type: ignore[attr-defined]
     with pytest.raises(ConfigError, match=r"^funnel.adapt_to_limits: expected true or false, got 'yes'"):
         parse(with_changes("funnel.adapt_to_limits", "yes"))
+
+
+def test_actuator_limits_and_the_velocity_estimate_reach_the_simulator_and_the_controller() -> None:
+    import numpy as np
+
+    data = with_changes("simulation.torque_rate_limit", [1000.0, 500.0, 2000.0])
+    data["simulation"]["velocity_estimate"] = {"cutoff_hz": 40}
+    config = parse(data)
+    assert config.simulation.torque_rate_limit == (1000.0, 500.0, 2000.0)  # type: ignore[attr-defined]
+    assert config.simulation.velocity_cutoff_hz == 40.0  # type: ignore[attr-defined]
+    scenario = build_scenario(config)  # type: ignore[arg-type]
+    np.testing.assert_array_equal(scenario.simulator.torque_rate_limit, [1000.0, 500.0, 2000.0])  # type: ignore[arg-type]
+    assert scenario.simulator.velocity_cutoff_hz == 40.0
+    assert scenario.controller.params.torque_rate_limit == (1000.0, 500.0, 2000.0)  # type: ignore[attr-defined]
+    one = build_scenario(parse(with_changes("simulation.torque_rate_limit", 250)))  # type: ignore[arg-type]
+    np.testing.assert_array_equal(one.simulator.torque_rate_limit, [250.0] * 3)  # type: ignore[arg-type]
+    assert one.controller.params.torque_rate_limit == (250.0,) * 3  # type: ignore[attr-defined]
+    default = build_scenario(parse(with_changes("simulation.dt", 0.001)))  # type: ignore[arg-type]
+    assert default.simulator.torque_rate_limit is None and default.simulator.velocity_cutoff_hz is None
+    assert default.controller.params.torque_rate_limit is None  # type: ignore[attr-defined]
+    for value in ("none", None):
+        assert parse(with_changes("simulation.velocity_estimate", value)).simulation.velocity_cutoff_hz is None  # type: ignore[attr-defined]
+        assert parse(with_changes("simulation.torque_rate_limit", value)).simulation.torque_rate_limit is None  # type: ignore[attr-defined]

@@ -93,3 +93,27 @@ def test_checks() -> None:
     for bad in (-1, 1.5, True):
         with pytest.raises(SimulationError, match=r"delay must be an integer >= 0 \[steps\]"):
             check_count(bad, "delay", "[steps]")
+
+
+def test_the_velocity_estimate_sees_the_delayed_noisy_configuration(planar: Robot) -> None:
+    from nsppc.control.velocity import VelocityEstimator
+
+    dt, noise, delay, seed = 1e-3, (1e-4, 0.5), 2, 11
+    q0, v0 = np.zeros(3), np.array([0.3, -0.2, 0.1])
+    truth = [(np.array([0.001, -0.002, 0.003]) * k, np.full(3, 7.0)) for k in range(1, 30)]
+    plain = Measurement(planar.model, noise, delay, seed, q0, v0)
+    estimated = Measurement(planar.model, noise, delay, seed, q0, v0, VelocityEstimator(planar, dt, 40.0))
+    exact = Measurement(planar.model, (0.0, 0.0), 0, 0, q0, v0, VelocityEstimator(planar, dt, 10.0))
+    assert not estimated.exact and not exact.exact  # the estimate is never the true velocity
+    reference = VelocityEstimator(planar, dt, 40.0)
+    first_plain, first = plain(q0, v0), estimated(q0, v0)  # the reset's measurement
+    np.testing.assert_array_equal(first[0], first_plain[0])  # the same noise on q, with or without the estimator
+    np.testing.assert_array_equal(first[1], v0)  # the estimate starts at the (delayed, noise-free) initial velocity
+    reference.reset(first_plain[0], v0)
+    for q, v in truth:
+        q_plain, v_plain = plain(q, v)
+        q_seen, v_seen = estimated(q, v)
+        np.testing.assert_array_equal(q_seen, q_plain)
+        np.testing.assert_array_equal(v_seen, reference.update(q_plain))  # fed what the controller sees of q
+    assert np.abs(v_plain - 7.0).max() < 3.0  # the measured velocity: 7 rad/s and its noise
+    np.testing.assert_allclose(v_seen, [1.0, -2.0, 3.0], atol=0.2)  # the estimate: the rate of q [rad/s]

@@ -163,6 +163,47 @@ def test_hold_metrics_have_the_known_values(scenario: Scenario) -> None:
     assert metrics.peak_hold_orientation_error is None
 
 
+def test_saturated_steps_count_every_clip_whoever_clipped_and_the_torque_rate_is_measured(scenario: Scenario) -> None:
+    robot, q = scenario.robot, scenario.q
+    tau = np.zeros((STEPS, 3))
+    tau[5] = [0.0, 0.5, 0.0]
+    tau[6] = [0.0, -0.7, 0.2]  # the largest change: 1.2 N m in one period of 0.01 s
+    simulator_clipped = np.zeros(STEPS, dtype=bool)
+    simulator_clipped[[3, 4, 30]] = True
+    own = np.zeros(STEPS)
+    own[[4, 20, 21]] = 1.0  # the controller's own "saturated" diagnostic (step 4: both clipped)
+    log = make_log(robot, q, tau=tau, saturated=simulator_clipped, diagnostics={"saturated": own})
+    log.meta["rate_limited_steps"] = 2
+    metrics = compute_metrics(robot, scenario.plan, log, FUNNEL, controller="c", wall_time_s=0.0)
+    assert metrics.saturated_steps == 5  # steps 3, 4, 20, 21, 30
+    assert metrics.rate_limited_steps == 2
+    assert metrics.max_torque_rate == pytest.approx(1.2 / DT, rel=1e-12)  # [N m/s]
+    record = metrics.to_json_dict()
+    assert (record["saturated_steps"], record["rate_limited_steps"]) == (5, 2)
+    assert record["max_torque_rate"] == pytest.approx(120.0)
+    # without the diagnostic and the meta key: the simulator's flags only, no rate-limited step
+    plain = make_log(robot, q, tau=tau, saturated=simulator_clipped)
+    metrics = compute_metrics(robot, scenario.plan, plain, FUNNEL, controller="c", wall_time_s=0.0)
+    assert (metrics.saturated_steps, metrics.rate_limited_steps) == (3, 0)
+    one = compute_metrics(robot, scenario.plan, truncate(plain, 1, ""), FUNNEL, controller="c", wall_time_s=0.0)
+    assert one.max_torque_rate == 0.0  # one step: no change to measure
+
+
+def test_ppc_clipping_its_own_command_counts_as_saturated(planar: Robot) -> None:
+    reference = Setpoints([[0.6, 1.9]], move_time=0.05, hold_time=0.15)
+    limits = (120.0, 120.0, 120.0)  # below what the step of the set point asks for
+    params = PPCParams(funnel=FunnelSpec(rho_inf=0.01, decay=2.0), torque_limits=limits)
+    controller = PPCController(planar, reference, params)
+    q0 = planar.solve_ik([0.4, 2.0], np.array([0.5, 1.3, 1.3]))
+    log = Simulator(planar, dt=1e-3).run(controller, q0, np.zeros(3), 0.2)  # the simulator clips nothing
+    own = int(np.count_nonzero(log.diagnostics["saturated"] > 0))
+    assert not log.saturated.any() and own > 0
+    plan = reference.plan(0.0, planar.task_position(q0), None)
+    metrics = compute_metrics(planar, plan, log, params.funnel, controller="ppc", wall_time_s=0.0)
+    assert metrics.saturated_steps == own
+    assert metrics.max_torque <= 120.0
+
+
 def test_settle_time_is_none_when_the_segment_ends_outside_the_tolerance(scenario: Scenario) -> None:
     log = make_log(scenario.robot, scenario.q)
     strict = compute_metrics(

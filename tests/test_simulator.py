@@ -253,6 +253,46 @@ def test_torque_saturation_is_applied_and_recorded(planar: Robot) -> None:
     assert log.meta["torque_limits"] == "custom"
 
 
+def test_torque_rate_limit_clips_against_the_previous_applied_torque_exactly(planar: Robot) -> None:
+    dt, rates, limits = 1e-2, np.array([100.0, 30.0, np.inf]), np.array([np.inf, 2.0, 5.0])  # [N m/s], [N m]
+    commands = [np.array([3.0, 0.0, 9.0]), np.array([-4.0, 5.0, -9.0]), np.array([-4.0, 5.0, 1.0])]
+    commands += [np.array([10.0, -5.0, 0.0])] * 5
+
+    def command(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return commands[round(t / dt)]
+
+    sim = Simulator(weightless(planar), dt=dt, torque_limits=limits, torque_rate_limit=rates)
+    log = sim.run(FnController(command), np.zeros(3), np.zeros(3), dt * len(commands))
+    # By hand: the first step has no previous torque (only the limits); then clip to the limits, then to the
+    # previous applied torque +- rate * dt, joint by joint (joint 0: steps of 1 N m; joint 1: 0.3 N m; joint 2: none).
+    expected, flags, rate_flags = [], [], []
+    previous = None
+    for cmd in commands:
+        applied = np.clip(cmd, -limits, limits)
+        clipped = bool(np.any(applied != cmd))
+        rate_clipped = False
+        if previous is not None:
+            bounded = np.clip(applied, previous - rates * dt, previous + rates * dt)
+            rate_clipped = bool(np.any(bounded != applied))
+            applied = bounded
+        expected.append(applied)
+        flags.append(clipped or rate_clipped)
+        rate_flags.append(rate_clipped)
+        previous = applied
+    np.testing.assert_array_equal(log.tau, np.array(expected))
+    assert log.tau[1].tolist() == [3.0 - 1.0, 0.0 + 0.3, -5.0]  # spelled out: 3 -> -4 limited to 2 by 100 N m/s
+    assert log.saturated.tolist() == flags and log.meta["rate_limited_steps"] == sum(rate_flags) == 7
+    np.testing.assert_array_equal(log.tau_cmd, np.array(commands))
+    assert np.all(np.abs(np.diff(log.tau[:, :2], axis=0)) <= rates[:2] * dt * (1 + 1e-12))
+    assert log.meta["torque_rate_limit"] == "custom"
+    # one number is every joint's limit; none leaves the commands alone
+    log = Simulator(planar, dt=dt, torque_rate_limit=50.0).run(FnController(command), np.zeros(3), np.zeros(3), 0.02)
+    np.testing.assert_array_equal(log.tau[1], [3.0 - 0.5, 0.5, 9.0 - 0.5])
+    log = Simulator(planar, dt=dt).run(FnController(command), np.zeros(3), np.zeros(3), 0.02)
+    np.testing.assert_array_equal(log.tau, log.tau_cmd)
+    assert log.meta["rate_limited_steps"] == 0 and log.meta["torque_rate_limit"] == "none"
+
+
 def test_urdf_torque_limits(panda: Robot) -> None:
     sim = Simulator(panda, dt=1e-2, torque_limits="urdf")
     np.testing.assert_array_equal(sim.torque_limits, panda.effort_limits)
@@ -737,3 +777,23 @@ def test_a_copied_controller_and_simulator_continue_like_the_originals(how: str)
     assert controller.funnel is not None and controller.funnel.t0 == pytest.approx(5.0)  # the restart happened
     rerun = duplicate(sim).run(duplicate(controller), q, v, 0.05)
     np.testing.assert_allclose(rerun.x, np.array([scenario.robot.task_position(row) for row in rerun.q]), atol=1e-14)
+
+
+def test_velocity_estimate_is_what_the_controller_is_given(planar: Robot) -> None:
+    from nsppc.control.velocity import VelocityEstimator
+
+    seen: list[np.ndarray] = []
+
+    def command(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        seen.append(v.copy())
+        return np.array([200.0, -100.0, 50.0])
+
+    v0 = np.array([0.2, 0.0, -0.1])
+    log = Simulator(planar, dt=1e-3, velocity_cutoff_hz=30.0).run(FnController(command), np.zeros(3), v0, 0.05)
+    reference = VelocityEstimator(planar, 1e-3, 30.0)
+    expected = [reference.reset(log.q[0], v0)] + [reference.update(q) for q in log.q[1:]]
+    np.testing.assert_array_equal(np.array(seen), np.array(expected))  # the estimate from the true q, from v0
+    assert np.abs(np.array(seen) - log.v).max() > 1e-3  # not the true velocity (the log keeps that)
+    assert log.meta["velocity_cutoff_hz"] == 30.0
+    with pytest.raises(SimulationError, match=r"velocity_cutoff_hz must be None or a finite number > 0 \[Hz\], got 0"):
+        Simulator(planar, dt=1e-3, velocity_cutoff_hz=0)

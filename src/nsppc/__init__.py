@@ -19,6 +19,7 @@ from nsppc.control.protocol import (
     register_controller,
 )
 from nsppc.control.reference import RefSample, Setpoints, Trajectory
+from nsppc.control.velocity import VelocityEstimator
 from nsppc.errors import (
     ConfigError,
     ControllerError,
@@ -83,6 +84,7 @@ __all__ = [
     "Terms",
     "Trajectory",
     "URDFError",
+    "VelocityEstimator",
     "__version__",
     "controller_type",
     "controller_types",

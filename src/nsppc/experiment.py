@@ -24,6 +24,7 @@ from nsppc.control.funnel import FunnelSpec
 from nsppc.control.protocol import Controller, controller_type
 from nsppc.control.reference import Plan, Setpoints
 from nsppc.errors import ConfigError, NsppcError, RobotModelError
+from nsppc.hardware import hardware_params, rate_limits
 from nsppc.metrics import RunMetrics, compute_metrics
 from nsppc.metrics_series import task_errors
 from nsppc.model.configuration import as_configuration
@@ -188,15 +189,8 @@ def build_scenario(config: ExperimentConfig) -> Scenario:
     if "funnel" in names:  # the funnel is the scenario's: PPC uses it, the metrics judge every controller by it
         params = dataclasses.replace(params, funnel=config.funnel, orientation_rho_inf=config.orientation_rho_inf)
     # What the controller can know of its hardware: the control period (PPC's sample-time check and barrier cap)
-    # and the actuators' limits (PPC's anti-windup), unless the controller's section sets them itself.
-    if "control_period" in names and params.control_period is None:
-        params = dataclasses.replace(params, control_period=config.simulation.dt)
-    actuator_limits = config.simulation.torque_limits
-    if isinstance(actuator_limits, tuple) and len(actuator_limits) != robot.nv:
-        raise ConfigError(f"simulation.torque_limits: expected {robot.nv} values, got {len(actuator_limits)}")
-    if "torque_limits" in names and params.torque_limits is None and actuator_limits is not None:
-        values = robot.effort_limits if actuator_limits == "urdf" else np.asarray(actuator_limits, dtype=float)
-        params = dataclasses.replace(params, torque_limits=tuple(float(x) for x in values))
+    # and the actuators' torque and rate limits, unless the controller's section sets them itself.
+    params = hardware_params(config, robot, params)
     try:
         controller = kind.factory(robot, reference, params)
     except NsppcError as error:
@@ -221,6 +215,8 @@ def build_scenario(config: ExperimentConfig) -> Scenario:
             engine=sc.engine,  # type: ignore[arg-type]
             obstacles=config.obstacles,
             joint_limits=sc.joint_limits,  # type: ignore[arg-type]
+            torque_rate_limit=rate_limits(config, robot.nv),
+            velocity_cutoff_hz=sc.velocity_cutoff_hz,
         )
     except NsppcError as error:
         raise ConfigError(f"simulation/disturbances: {error}") from None

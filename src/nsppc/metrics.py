@@ -30,7 +30,14 @@ Run metrics (:class:`RunMetrics`):
     * ``min_funnel_margin``: ``min_k min_i min(upper_i − e_i, e_i − lower_i) / ρ_i`` over the steps with a funnel
       [-]: 1 at the funnel's centre side, 0 on a bound, negative outside; ``None`` without funnel steps.
     * ``max_torque``: ``max_k max_j |τ_j|`` of the applied (saturated) torque [N m]; 0 for an empty log.
-    * ``saturated_steps``: number of steps at which some joint torque was clipped.
+    * ``saturated_steps``: number of steps at which some joint torque was clipped, whoever clipped it: the
+      simulator (``log.saturated``: to ``simulation.torque_limits`` or ``torque_rate_limit``) or the controller
+      itself (its logged diagnostic ``"saturated"`` > 0, as PPC reports the clipping to the limits it was told).
+    * ``rate_limited_steps``: number of steps at which the simulator's torque-rate limit clipped the torque
+      (the log's ``meta["rate_limited_steps"]``; 0 without it). A controller's own rate clipping counts in
+      ``saturated_steps`` only.
+    * ``max_torque_rate``: ``max_{k >= 1} max_j |τ_j(k) − τ_j(k − 1)| / dt`` of the applied torque [N m/s], ``dt``
+      the control period; 0 for a log of fewer than two steps.
     * ``funnel_widenings``: how many times the controller widened its own funnel after the error reached a
       bound (PPC's ``funnel_recovery: widen``; the logged diagnostic ``"widenings"`` at the last step), ``None``
       for a controller without that diagnostic. The violations above are counted against the scenario's
@@ -158,7 +165,9 @@ class RunMetrics:
         funnel_violations: Steps with some error row outside ``(lower, upper)``.
         min_funnel_margin: Smallest distance to a bound divided by ρ (negative outside), or ``None``.
         max_torque: Largest applied ``|τ_j|`` [N m].
-        saturated_steps: Steps with a clipped torque.
+        saturated_steps: Steps with a torque clipped by the simulator or by the controller itself.
+        rate_limited_steps: Steps with a torque clipped by the simulator's torque-rate limit.
+        max_torque_rate: Largest ``|Δτ_j| / dt`` of the applied torque between two steps [N m/s].
         funnel_widenings: Widenings of the controller's own funnel, or ``None``.
         peak_hold_error: Largest hold ``max_error`` [m], or ``None`` without holds.
         peak_hold_orientation_error: Largest hold ``max_orientation_error`` [rad], or ``None``.
@@ -182,6 +191,8 @@ class RunMetrics:
     min_funnel_margin: float | None
     max_torque: float
     saturated_steps: int
+    rate_limited_steps: int
+    max_torque_rate: float
     funnel_widenings: int | None
     peak_hold_error: float | None
     peak_hold_orientation_error: float | None
@@ -254,6 +265,25 @@ def _joint_limit_metrics(robot: Robot, log: SimLog) -> dict[str, Any]:
     found["min_joint_limit_margin_joint"] = limits.names[int(np.flatnonzero(limits.limited)[j])]
     found["min_joint_limit_margin_time"] = float(log.t[k])
     return found
+
+
+def _actuator_metrics(log: SimLog) -> dict[str, Any]:
+    """``saturated_steps``, ``rate_limited_steps`` and ``max_torque_rate`` (module docstring) of a run."""
+    clipped = np.asarray(log.saturated, dtype=bool)
+    own = log.diagnostics.get("saturated")
+    if own is not None and len(own) == len(clipped):
+        flags = np.asarray(own, dtype=float).reshape(len(clipped), -1) > 0.0
+        clipped = clipped | flags.any(axis=1)
+    rate_limited = log.meta.get("rate_limited_steps", 0)
+    rate_limited = rate_limited if isinstance(rate_limited, int) and not isinstance(rate_limited, bool) else 0
+    dt = _step(log)
+    tau = np.asarray(log.tau, dtype=float)
+    rate = float(np.max(np.abs(np.diff(tau, axis=0)))) / dt if len(tau) > 1 and tau.shape[1] and dt > 0 else 0.0
+    return {
+        "saturated_steps": int(np.count_nonzero(clipped)),
+        "rate_limited_steps": rate_limited,
+        "max_torque_rate": rate,
+    }
 
 
 def compute_metrics(
@@ -345,7 +375,7 @@ def compute_metrics(
         funnel_violations=violations,
         min_funnel_margin=min_margin,
         max_torque=float(np.max(np.abs(log.tau))) if log.tau.size else 0.0,
-        saturated_steps=int(np.count_nonzero(log.saturated)),
+        **_actuator_metrics(log),
         funnel_widenings=(
             int(log.diagnostics["widenings"][-1]) if "widenings" in log.diagnostics and len(log) else None
         ),

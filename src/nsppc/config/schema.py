@@ -120,6 +120,8 @@ class SimulationConfig:
         engine: ``"pinocchio"`` (ABA) or ``"mujoco"``: the physics engine of the plant.
         duration: Simulated time [s]; ``None`` ("auto") runs until the last hold ends.
         torque_limits: ``None``, ``"urdf"`` or one limit per joint [N m].
+        torque_rate_limit: ``None``, one limit for every joint or one per joint [N m/s] (``inf``: none): the
+            applied torque changes by at most ``rate · dt`` per control period.
         joint_limits: ``"report"`` (the margin to the URDF's position limits is logged and measured) or
             ``"enforce"`` (also hard stops at the limits after each physics step; :mod:`nsppc.sim.joint_limits`).
         plant_mass_scale: Factor on the plant's link masses and inertias (the controller keeps the nominal model).
@@ -130,6 +132,9 @@ class SimulationConfig:
             configuration [rad] and velocity [rad/s] that the controller is given.
         measurement_delay: Delay of the measurement given to the controller [control steps].
         seed: Seed of the measurement noise and of the per-link mass factors (>= 0).
+        velocity_cutoff_hz: ``velocity_estimate.cutoff_hz``: the controller is given the velocity estimated from
+            the measured configurations by a low-pass filtered difference with this cutoff [Hz]
+            (:class:`nsppc.control.velocity.VelocityEstimator`); ``None``: the measured velocity.
     """
 
     dt: float = 1e-3
@@ -145,6 +150,8 @@ class SimulationConfig:
     measurement_noise: tuple[float, float] = (0.0, 0.0)
     measurement_delay: int = 0
     seed: int = 0
+    torque_rate_limit: float | tuple[float, ...] | None = None
+    velocity_cutoff_hz: float | None = None
 
     def plant_mass_scales(self, bodies: int) -> tuple[float, ...] | None:
         """The random per-link factors of the plant's masses and inertias, or ``None`` without a perturbation.

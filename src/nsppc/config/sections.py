@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from nsppc.config.schema import ControllerConfig, DisturbanceConfig, ReferenceConfig, RobotConfig, SimulationConfig
-from nsppc.config.values import Section, choice, convert, count, parse_dataclass, positive, vector
+from nsppc.config.values import Section, choice, convert, count, parse_dataclass, positive, show, vector
 from nsppc.control.funnel import FunnelSpec
 from nsppc.control.protocol import controller_type, controller_types
 from nsppc.control.reference import PROFILES
@@ -244,8 +244,8 @@ def parse_simulation(data: object) -> SimulationConfig:
 
     Raises:
         ConfigError: A step or duration that is not > 0, an unknown integrator, engine or joint-limit mode (the
-            message lists the choices), bad torque limits, a mass perturbation outside [0, 1), or noise levels that
-            are not two finite numbers >= 0.
+            message lists the choices), bad torque or torque-rate limits, a bad velocity estimate, a mass perturbation
+            outside [0, 1), or noise levels that are not two finite numbers >= 0.
     """
     s = Section(data, "simulation")
     dt = positive(s, "dt", 1e-3, "[s]")
@@ -290,9 +290,54 @@ def parse_simulation(data: object) -> SimulationConfig:
         measurement_noise=(float(noise[0]), float(noise[1])),
         measurement_delay=count(s, "measurement_delay", "[control steps]"),
         seed=count(s, "seed", "[-]"),
+        torque_rate_limit=_rate_limit(s.raw("torque_rate_limit", "none")),
+        velocity_cutoff_hz=_velocity_estimate(s.raw("velocity_estimate", "none")),
     )
     s.finish(_SIMULATION_KEYS)
     return config
+
+
+def _rate_limit(raw: object) -> float | tuple[float, ...] | None:
+    """``simulation.torque_rate_limit``: ``none``, a number or one number per joint, each > 0 [N m/s] (``.inf``: none).
+
+    Raises:
+        ConfigError: Another value; the message names the key and the value.
+    """
+    path = "simulation.torque_rate_limit"
+    if raw in ("none", None):
+        return None
+    if isinstance(raw, list | tuple):
+        values: tuple[float, ...] = convert(raw, tuple[float, ...], path)
+        if not values:
+            raise ConfigError(f"{path}: expected a number or one number per joint [N m/s], got []")
+    else:
+        try:
+            values = (float(convert(raw, float, path)),)
+        except ConfigError:
+            raise ConfigError(
+                f"{path}: expected 'none', a number or one number per joint [N m/s], got {show(raw)}"
+            ) from None
+    if not all(v > 0 for v in values):
+        raise ConfigError(f"{path}: must be > 0 [N m/s] (.inf for no limit on a joint), got {show(raw)}")
+    return values if isinstance(raw, list | tuple) else values[0]
+
+
+def _velocity_estimate(raw: object) -> float | None:
+    """``simulation.velocity_estimate``: ``none``, or ``{cutoff_hz: f}`` with ``f`` finite and > 0 [Hz].
+
+    Raises:
+        ConfigError: Another value, an unknown key or a missing ``cutoff_hz``; the message names the key path.
+    """
+    if raw in ("none", None):
+        return None
+    path = "simulation.velocity_estimate"
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{path}: expected 'none' or a mapping {{cutoff_hz: <Hz>}}, got {show(raw)}")
+    s = Section(raw, path)
+    s.finish(["cutoff_hz"])
+    if not s.has("cutoff_hz"):
+        raise ConfigError(f"{path}.cutoff_hz: required (the low-pass filter's cutoff [Hz])")
+    return positive(s, "cutoff_hz", 0.0, "[Hz]")
 
 
 _SIMULATION_KEYS = [
@@ -309,4 +354,6 @@ _SIMULATION_KEYS = [
     "measurement_noise",
     "measurement_delay",
     "seed",
+    "torque_rate_limit",
+    "velocity_estimate",
 ]

@@ -1,6 +1,8 @@
-"""The actuators' torque limits: checking them, and saturating a commanded torque to them.
+"""The actuators' torque and torque-rate limits: checking them, and saturating a commanded torque to them.
 
-A commanded torque is clipped entry by entry to ``±limit`` [N m]; a joint without a limit has ``inf``.
+A commanded torque is clipped entry by entry to ``±limit`` [N m]; a joint without a limit has ``inf``. In a run, the
+result is then clipped to within ``rate_limit · dt`` [N m] of the torque applied at the previous control step
+(:func:`limit_kernel`; not at a run's first step, which has no previous torque).
 """
 
 from __future__ import annotations
@@ -17,11 +19,26 @@ from nsppc.errors import SimulationError
 if TYPE_CHECKING:
     from nsppc.model.robot import Robot
 
-__all__ = ["TorqueLimitsSpec", "check_torque_limits", "saturate", "saturate_kernel"]
+__all__ = [
+    "RateLimitSpec",
+    "TorqueLimitsSpec",
+    "check_torque_limits",
+    "check_torque_rate_limit",
+    "limit_kernel",
+    "saturate",
+    "saturate_kernel",
+]
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 #: What a simulator accepts as torque limits: none, the URDF's effort limits, or one limit per joint [N m].
 TorqueLimitsSpec = Literal["urdf"] | FloatArray | Sequence[float] | None
+#: What a simulator accepts as a torque-rate limit: none, one for every joint, or one per joint [N m/s].
+RateLimitSpec = float | FloatArray | Sequence[float] | None
+
+#: Bits of the :func:`limit_kernel` code: the torque limit clipped the command, the rate limit clipped it.
+CLIPPED, RATE_LIMITED = 1, 2
+#: Excess over the rate bound, relative to ``rate_limit · dt``, that :func:`limit_kernel` clips without counting [-].
+RATE_TOLERANCE = 1e-9
 
 
 @kernel
@@ -41,6 +58,77 @@ def saturate_kernel(tau: FloatArray, limits: FloatArray, out: FloatArray) -> int
             value, clipped = -limits[i], 1
         out[i] = value
     return clipped
+
+
+@kernel
+def limit_kernel(tau: FloatArray, limits: FloatArray, rate_steps: FloatArray, previous: bool, out: FloatArray) -> int:
+    """Clip ``tau`` [N m] to ``±limits``, then to ``out ± rate_steps`` (``out`` holds the previous applied torque).
+
+    The rate clip applies only with ``previous``; ``rate_steps`` is ``rate_limit · dt`` [N m] (``inf`` for none).
+    Since the previous torque lies within ``±limits``, the result satisfies both limits. A command beyond the rate
+    bound by at most :data:`RATE_TOLERANCE` of ``rate_steps`` is clipped but not counted: it is the rounding of a
+    controller that limits its own rate with its own clock (``t_k − t_{k−1}`` instead of ``dt``).
+
+    Returns:
+        −1 if ``tau`` is not finite (``out`` is then incomplete), else the sum of :data:`CLIPPED` (some entry was
+        beyond its torque limit) and :data:`RATE_LIMITED` (the rate limit changed some entry further).
+    """
+    code = 0
+    for i in range(tau.shape[0]):
+        value = tau[i]
+        if not math.isfinite(value):
+            return -1
+        if value > limits[i]:
+            value, code = limits[i], code | CLIPPED
+        elif value < -limits[i]:
+            value, code = -limits[i], code | CLIPPED
+        if previous:
+            step = rate_steps[i]
+            high, low = out[i] + step, out[i] - step
+            if value > high:
+                if value - high > RATE_TOLERANCE * step:
+                    code |= RATE_LIMITED
+                value = high
+            elif value < low:
+                if low - value > RATE_TOLERANCE * step:
+                    code |= RATE_LIMITED
+                value = low
+        out[i] = value
+    return code
+
+
+def check_torque_rate_limit(plant: Robot, rate_limit: RateLimitSpec) -> FloatArray | None:
+    """Check a torque-rate limit against a plant.
+
+    Args:
+        plant: The simulated robot.
+        rate_limit: ``None`` (no limit), one limit for every joint or one per joint [N m/s] (``inf`` for none).
+
+    Returns:
+        The limits ``(nv,)`` [N m/s], or ``None`` for none.
+
+    Raises:
+        SimulationError: Not numbers, a wrong number of limits, or a limit that is not > 0 (NaN included).
+    """
+    nv = int(plant.model.nv)
+    if rate_limit is None:
+        return None
+    try:
+        rates = np.array(rate_limit, dtype=float)
+    except (TypeError, ValueError):
+        raise SimulationError(
+            f"torque_rate_limit must be None, one number or {nv} numbers [N m/s], got {rate_limit!r}"
+        ) from None
+    if rates.ndim == 0:
+        rates = np.full(nv, float(rates))
+    if rates.shape != (nv,):
+        raise SimulationError(
+            f"torque_rate_limit must be one number or {nv} (one per joint of {plant.name}) [N m/s], "
+            f"got shape {rates.shape}"
+        )
+    if not np.all(rates > 0):  # also rejects NaN
+        raise SimulationError(f"torque_rate_limit must be > 0 (inf for none) [N m/s], got {rates.tolist()}")
+    return rates
 
 
 def check_torque_limits(plant: Robot, torque_limits: TorqueLimitsSpec) -> tuple[FloatArray | None, str]:

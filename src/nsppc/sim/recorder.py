@@ -2,10 +2,12 @@
 
 A :class:`Recorder` holds the arrays of a :class:`~nsppc.sim.simlog.SimLog` for a known number of control steps.
 Each step's row (true state, commanded and applied torques, disturbance, saturation flag and the controller's
-diagnostics) is written by :meth:`Recorder.record`, which also saturates the command and forms the torques the
-physics is given. The task position of a row is read from the joint placements that the physics' first stage
-leaves in its start ``Data`` (:attr:`nsppc.sim.integrators.Physics.start_data`), at the next row's call (and by
-:meth:`Recorder.log` for the last row): no kinematics pass of its own.
+diagnostics) is written by :meth:`Recorder.record`, which also saturates the command (to the torque limits, then
+to the torque-rate limit around the previous step's applied torque) and forms the torques the physics is given.
+The task position of a row is read from the joint placements that the physics' first stage leaves in its start
+``Data`` (:attr:`nsppc.sim.integrators.Physics.start_data`), at the next row's call (and by :meth:`Recorder.log`
+for the last row): no kinematics pass of its own. The log's ``meta["rate_limited_steps"]`` counts the steps the
+rate limit clipped.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import numpy as np
 from nsppc.control.linalg import kernel
 from nsppc.control.protocol import Diagnostics
 from nsppc.errors import SimulationError
-from nsppc.sim.actuators import saturate_kernel
+from nsppc.sim.actuators import RATE_LIMITED, limit_kernel
 from nsppc.sim.simlog import MetaValue, SimLog
 
 __all__ = ["Recorder"]
@@ -73,18 +75,20 @@ def _log_step(
         disturbance: Disturbance torque [N m].
         log_q: The configurations ``(steps, nq)``.
         log_joint: The velocities, commanded torques, disturbances and saturated torques ``(4, steps, nv)``.
-        log_saturated: The saturation flags ``(steps,)``.
+        log_saturated: ``(2, steps)``: whether the command was clipped (by either limit), and whether by the rate
+            limit.
         table: The controller's diagnostics ``(steps, w)``; receives ``row`` in row ``k`` (``w = 0``: nothing).
         row: The step's diagnostics ``(w,)``.
-        torques: ``(3, nv)``: the torque limits (in; ``inf`` for none), the saturated torque (out) and the
-            saturated torque minus ``disturbance`` (out) [N m].
+        torques: ``(4, nv)``: the torque limits (in; ``inf`` for none), the saturated torque (in: the previous
+            step's; out: this step's), the saturated torque minus ``disturbance`` (out) and the rate limit times
+            the control period (in; ``inf`` for none) [N m].
         rotation: The world rotation of the task frame's parent joint at row ``k − 1``'s configuration.
         translation: Its world position [m].
         offset: The task frame's position in that joint [m].
         log_x: The task positions ``(steps, m)`` [m]; receives row ``k − 1`` (if ``k > 0``).
 
     Returns:
-        The :func:`~nsppc.sim.actuators.saturate_kernel` code of the command (−1: not finite; the torque rows are
+        The :func:`~nsppc.sim.actuators.limit_kernel` code of the command (−1: not finite; the torque rows are
         then incomplete), or −2 if ``row`` does not have the width of ``table`` (nothing written).
     """
     if row.shape[0] != table.shape[1]:
@@ -96,14 +100,15 @@ def _log_step(
     for i in range(row.shape[0]):
         table[k, i] = row[i]
     applied = torques[1]
-    clipped = saturate_kernel(tau_cmd, torques[0], applied)
+    clipped = limit_kernel(tau_cmd, torques[0], torques[3], k > 0, applied)
     for i in range(v.shape[0]):
         log_joint[0, k, i] = v[i]
         log_joint[1, k, i] = tau_cmd[i]
         log_joint[2, k, i] = disturbance[i]
         log_joint[3, k, i] = applied[i]
         torques[2, i] = applied[i] - disturbance[i]
-    log_saturated[k] = clipped == 1
+    log_saturated[0, k] = clipped > 0
+    log_saturated[1, k] = clipped >= RATE_LIMITED
     return clipped
 
 
@@ -118,8 +123,8 @@ class Recorder:
     Attributes:
         steps: The number of rows.
         times: The time of each row [s] (a list of floats, read faster than the array).
-        torques: ``(3, nv)`` [N m]: the limits (``inf`` for none), and after each :meth:`record` the applied torque
-            and the applied torque minus the disturbance.
+        torques: ``(4, nv)`` [N m]: the limits (``inf`` for none), after each :meth:`record` the applied torque
+            and the applied torque minus the disturbance, and the rate limit times ``dt`` (``inf`` for none).
         annotate: Applied to every log :meth:`log` returns, or ``None`` (the simulator's joint-limit margin:
             :meth:`nsppc.sim.joint_limits.HardStops.annotate`).
     """
@@ -135,6 +140,7 @@ class Recorder:
         limits: FloatArray,
         frame_point: tuple[FloatArray, FloatArray, FloatArray],
         controller: str,
+        rate_steps: FloatArray | None = None,
     ) -> None:
         """Allocate the rows.
 
@@ -149,6 +155,7 @@ class Recorder:
             frame_point: The task frame's parent-joint rotation and position (live views into the physics' start
                 ``Data``) and the frame's position in that joint [m].
             controller: The controller's name (for messages).
+            rate_steps: Torque-rate limits times ``dt`` ``(nv,)`` [N m] (``inf`` for none; ``None``: none).
         """
         self.steps = steps
         self._t = t0 + dt * np.arange(steps, dtype=float)
@@ -156,10 +163,11 @@ class Recorder:
         self._q = np.empty((steps, nq))
         self._joint = np.empty((4, steps, nv))  # velocities, commands, disturbances, applied torques
         self._x = np.empty((steps, m))
-        self._saturated = np.zeros(steps, dtype=bool)
+        self._saturated = np.zeros((2, steps), dtype=bool)  # clipped (by either limit), rate-limited
         self._frame_point = frame_point
-        self.torques = np.empty((3, nv))
+        self.torques = np.empty((4, nv))
         self.torques[0] = limits
+        self.torques[3] = np.inf if rate_steps is None else rate_steps
         self._controller = controller
         self._diagnostics: dict[str, Any] = {}  # arrays by key, and the row table of Diagnostics
         self._table: FloatArray | None = None
@@ -172,7 +180,8 @@ class Recorder:
         """Write row ``k``: the true state, the command [N m], the disturbance [N m] and the diagnostics ``values``.
 
         Returns:
-            The saturation code: 1 if the command was clipped, 0 if not, −1 if it is not finite.
+            The saturation code: 0 if the command was not clipped, > 0 if it was (bit 2: by the rate limit), −1 if it
+            is not finite.
 
         Raises:
             SimulationError: The diagnostics changed keys, shapes or width since the first step.
@@ -209,6 +218,7 @@ class Recorder:
             return array if rows == self.steps else array[:rows].copy()
 
         velocities, commands, disturbances, applied = self._joint
+        rate_limited = int(np.count_nonzero(self._saturated[1, :rows]))
         log = SimLog(
             t=cut(self._t),
             q=cut(self._q),
@@ -217,9 +227,9 @@ class Recorder:
             tau_cmd=cut(commands),
             tau_d=cut(disturbances),
             x=cut(self._x),
-            saturated=cut(self._saturated),
+            saturated=cut(self._saturated[0]),
             diagnostics={key: cut(value) for key, value in self._diagnostics.items() if key not in (_TABLE, _LAYOUT)},
-            meta={**meta, "steps": rows, "diverged": diverged is not None},
+            meta={**meta, "steps": rows, "diverged": diverged is not None, "rate_limited_steps": rate_limited},
             diverged=diverged,
         )
         return log if self.annotate is None else self.annotate(log)

@@ -2,14 +2,15 @@
 
 The plant follows the paper's convention ``M q̈ + C q̇ + g + τ_d = τ``. A :class:`Simulator` runs a controller
 at a fixed control period ``dt``: at each step it measures ``(q, v)`` (:mod:`~nsppc.sim.measurement`), asks the
-controller for a torque, saturates it to the torque limits (:mod:`~nsppc.sim.actuators`), logs the step
+controller for a torque, saturates it to the torque and rate limits (:mod:`~nsppc.sim.actuators`), logs the step
 (:mod:`~nsppc.sim.recorder`), holds the torque constant (zero-order hold) and integrates the physics over the
 period in ``dt / physics_dt`` sub-steps with semi-implicit Euler or RK4 on the configuration manifold
 (:mod:`~nsppc.sim.integrators`), under the disturbances (:mod:`~nsppc.sim.disturbances`).
 
 The controller can be given an imperfect measurement: the state of ``measurement_delay`` control steps earlier,
-with seeded Gaussian noise of standard deviations ``measurement_noise = (σ_q, σ_v)`` added. The log always
-holds the true state.
+with seeded Gaussian noise of standard deviations ``measurement_noise = (σ_q, σ_v)`` added, and with
+``velocity_cutoff_hz`` a velocity estimated from those configurations (:mod:`nsppc.control.velocity`) instead of
+the true one. The log always holds the true state.
 
 >>> bump = JointTorque([5.0, 0.0, 0.0], Window(1.0, 2.0))                     # doctest: +SKIP
 >>> sim = Simulator(robot, dt=1e-3, disturbances=[bump])                     # doctest: +SKIP
@@ -18,23 +19,25 @@ holds the true state.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from typing import Any, Literal, get_args
 
 import numpy as np
 
 from nsppc.control.protocol import Controller
+from nsppc.control.velocity import VelocityEstimator
 from nsppc.errors import SimulationDiverged, SimulationError
 from nsppc.model.robot import Robot
-from nsppc.sim.actuators import TorqueLimitsSpec, check_torque_limits, saturate, saturate_kernel
+from nsppc.sim import actuators
+from nsppc.sim.actuators import RateLimitSpec, TorqueLimitsSpec, check_torque_limits, check_torque_rate_limit
 from nsppc.sim.disturbances import BoundDisturbances, Disturbance, bind_disturbances
 from nsppc.sim.engines import EngineName, check_engine, make_physics
 from nsppc.sim.integrators import check_max_speed, check_steps, divergence
 from nsppc.sim.joint_limits import HardStops, JointLimitMode, check_joint_limits
-from nsppc.sim.measurement import Measurement, check_count, check_noise
+from nsppc.sim.measurement import Measurement, check_count, check_cutoff, check_noise
 from nsppc.sim.obstacles import Obstacle
 from nsppc.sim.recorder import Recorder
+from nsppc.sim.run_inputs import check_run_inputs
 from nsppc.sim.simlog import MetaValue, SimLog
 
 __all__ = ["INTEGRATORS", "IntegratorName", "Simulator"]
@@ -67,13 +70,14 @@ class Simulator:
         obstacles: The obstacles (:mod:`~nsppc.sim.obstacles`; mujoco engine only).
         disturbances: The disturbances, checked against the plant.
         torque_limits: Per-joint torque limits ``(nv,)`` [N m] (``inf``: none), or ``None`` for no limits.
+        torque_rate_limit: Per-joint torque-rate limits ``(nv,)`` [N m/s] (``inf``: none), or ``None``.
         joint_limits: ``"report"`` or ``"enforce"``: the plant's position limits (:mod:`~nsppc.sim.joint_limits`).
-        max_speed: A run stops with :class:`SimulationDiverged` when any ``|v_i|`` exceeds this
-            [rad/s or m/s].
+        max_speed: A run stops with :class:`SimulationDiverged` when any ``|v_i|`` exceeds this [rad/s or m/s].
         measurement_noise: Standard deviations ``(σ_q, σ_v)`` of the Gaussian noise on the measured
             configuration [rad] and velocity [rad/s] given to the controller.
         measurement_delay: Delay of the measurement [control steps].
         seed: Seed of the noise generator (each run starts a new ``numpy.random.Generator`` from it).
+        velocity_cutoff_hz: Cutoff of the velocity estimator the controller's velocity comes from [Hz], or ``None``.
     """
 
     def __init__(
@@ -91,6 +95,8 @@ class Simulator:
         engine: EngineName = "pinocchio",
         obstacles: Sequence[Obstacle] = (),
         joint_limits: JointLimitMode = "report",
+        torque_rate_limit: RateLimitSpec = None,
+        velocity_cutoff_hz: float | None = None,
     ) -> None:
         """Set up a simulation.
 
@@ -102,8 +108,8 @@ class Simulator:
                 ``v⁺ = v + h a``, ``q⁺ = q ⊕ h v⁺``).
             disturbances: :class:`~nsppc.sim.disturbances.JointTorque` and
                 :class:`~nsppc.sim.disturbances.PointForce` objects.
-            torque_limits: ``None`` (no limits), ``"urdf"`` (the plant's effort limits) or one limit per joint
-                [N m] (``inf`` for none). Commanded torques are clipped to ``±limit``.
+            torque_limits: ``None``, ``"urdf"`` (the plant's effort limits) or one limit per joint [N m] (``inf``
+                for none). Commanded torques are clipped to ``±limit``.
             max_speed: Largest joint speed before the run is declared diverged [rad/s or m/s].
             measurement_noise: ``(σ_q, σ_v)``: standard deviations of the zero-mean Gaussian noise added, at
                 every control step, to the configuration [rad] (through ``pin.integrate``, so on the manifold)
@@ -116,12 +122,18 @@ class Simulator:
             obstacles: Fixed obstacles the arm's body collides with (the mujoco engine only).
             joint_limits: ``"report"`` (log the margin to the position limits) or ``"enforce"`` (also hard stops
                 after each physics step); see :mod:`~nsppc.sim.joint_limits`.
+            torque_rate_limit: ``None``, one limit for every joint or one per joint [N m/s] (``inf`` for none). In
+                :meth:`run`, after the torque limits, the torque is clipped to within ``rate · dt`` of the torque
+                applied at the previous control step (not at the first step, which has none; not in :meth:`step`).
+            velocity_cutoff_hz: ``None`` or the cutoff [Hz] of a :class:`~nsppc.control.velocity.VelocityEstimator` on
+                the measured configurations, whose estimate the controller is given (from ``v0``) instead of ``v``.
 
         Raises:
             SimulationError: A step size is not positive and finite, ``physics_dt`` does not divide ``dt``,
                 the integrator, engine or joint-limit mode is unknown, obstacles are malformed or given to the
-                pinocchio engine, a torque limit is not positive (or has the wrong length), a disturbance does not
-                fit the plant, a noise level is negative or not finite, or the delay or the seed is not an integer >= 0.
+                pinocchio engine, a torque or rate limit is not positive (or has the wrong length), a velocity cutoff
+                is not finite and > 0, a disturbance does not fit the plant, a noise level is negative or not finite,
+                or the delay or the seed is not an integer >= 0.
         """
         self.plant = plant.copy()
         self.model = self.plant.model
@@ -136,6 +148,8 @@ class Simulator:
         self.joint_limits: JointLimitMode = check_joint_limits(joint_limits)
         self.disturbances: BoundDisturbances = bind_disturbances(disturbances, self.plant)
         self.torque_limits, self._limits_name = check_torque_limits(self.plant, torque_limits)
+        self.torque_rate_limit = check_torque_rate_limit(self.plant, torque_rate_limit)
+        self.velocity_cutoff_hz = check_cutoff(velocity_cutoff_hz, self.dt)
         self._vector_space = self.plant.is_vector_space
         self.max_speed = check_max_speed(max_speed)
         self.measurement_noise = check_noise(measurement_noise)
@@ -149,10 +163,10 @@ class Simulator:
     _SETTINGS = frozenset(
         ("plant", "model", "data", "dt", "physics_dt", "substeps", "integrator", "engine", "obstacles",
          "disturbances", "torque_limits", "joint_limits", "max_speed", "measurement_noise", "measurement_delay",
-         "seed")
+         "seed", "torque_rate_limit", "velocity_cutoff_hz")
     )  # fmt: skip
     #: What :meth:`_bind` derives from the settings (not copied: remade for a copy).
-    _DERIVED = ("_physics", "_frame_point", "_log_forces", "_limits", "_stops")
+    _DERIVED = ("_physics", "_frame_point", "_log_forces", "_limits", "_rate_steps", "_stops")
 
     def __setattr__(self, name: str, value: Any) -> None:
         """Set an attribute, except a setting once set (:attr:`_SETTINGS`).
@@ -186,6 +200,8 @@ class Simulator:
         self._log_forces = self.disturbances.point_force_terms(self.model, self.data)
         limits = self.torque_limits
         self._limits = np.full(self._nv, np.inf) if limits is None else np.asarray(limits, dtype=float)
+        rates = self.torque_rate_limit
+        self._rate_steps = np.full(self._nv, np.inf) if rates is None else rates * self.dt  # [N m] per period
 
     def __getstate__(self) -> dict[str, Any]:
         """The simulator without its views (for ``copy.deepcopy`` and pickle; :meth:`__setstate__` remakes them)."""
@@ -207,7 +223,7 @@ class Simulator:
         Returns:
             The applied torque (a new array) and whether any entry was clipped.
         """
-        return saturate(tau, self.torque_limits)
+        return actuators.saturate(tau, self.torque_limits)
 
     def step(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float = 0.0) -> tuple[FloatArray, FloatArray]:
         """Advance the physics by one control period ``dt`` under a constant torque, without a controller.
@@ -230,7 +246,7 @@ class Simulator:
         applied = tau_array
         if self.torque_limits is not None:
             applied = np.empty(self._nv)
-            if saturate_kernel(tau_array, self._limits, applied) < 0:
+            if actuators.saturate_kernel(tau_array, self._limits, applied) < 0:
                 applied = np.clip(tau_array, -self._limits, self._limits)  # NaN stays NaN: the state blows up
         q_out, v_out = np.empty(self._nq), np.empty(self._nv)
         self._physics.period(q, v, applied, None, float(t), q_out, v_out)
@@ -280,8 +296,9 @@ class Simulator:
 
         The controller is reset with the measurement of ``(q0, v0)``; then at each of ``round(duration / dt)``
         control steps it computes a torque from the measurement of the current state (the true state, or with
-        :attr:`measurement_delay` and :attr:`measurement_noise` a delayed and noisy one), which is saturated,
-        logged with the true state, and held while the physics advances by ``dt``.
+        :attr:`measurement_delay` and :attr:`measurement_noise` a delayed and noisy one; with
+        :attr:`velocity_cutoff_hz` the velocity estimated from its configurations), which is saturated (torque
+        limits, then rate limit), logged with the true state, and held while the physics advances by ``dt``.
 
         Args:
             controller: The controller (see :class:`~nsppc.control.protocol.Controller`).
@@ -302,44 +319,25 @@ class Simulator:
                 holds the steps up to the last finite one.
         """
         nq, nv = self._nq, self._nv
-        q = np.array(q0, dtype=float)
-        v = np.array(v0, dtype=float)
-        if q.shape != (nq,) or v.shape != (nv,):
-            raise SimulationError(
-                f"q0 must have shape ({nq},) and v0 shape ({nv},) for {self.plant.name}, got {q.shape} and {v.shape}"
-            )
-        for name, value in (("q0", q), ("v0", v)):
-            if not np.all(np.isfinite(value)):
-                raise SimulationError(f"{name} must be finite, got {value.tolist()}")
-        if not math.isfinite(t0):
-            raise SimulationError(f"t0 must be finite [s], got {t0}")
-        try:
-            duration = float(duration)
-        except (TypeError, ValueError):
-            raise SimulationError(f"duration must be a number of seconds, got {duration!r}") from None
-        if not (math.isfinite(duration) and duration >= 0):
-            raise SimulationError(f"duration must be a finite number of seconds >= 0, got {duration}")
-        steps = round(duration / self.dt)
+        q, v, steps = check_run_inputs(self.plant.name, nq, nv, q0, v0, t0, duration, self.dt)
         name = str(getattr(controller, "name", type(controller).__name__))
         meta = self._meta(name, float(t0), steps)
         m = int(self.plant.task_position(q).shape[0])
-        recorder = Recorder(steps, nq, nv, m, float(t0), self.dt, self._limits, self._frame_point, name)
+        rates = self._rate_steps
+        recorder = Recorder(steps, nq, nv, m, float(t0), self.dt, self._limits, self._frame_point, name, rates)
         recorder.annotate = self._stops.annotate  # the margin to the joint limits, and the stops (reset here)
         self._stops.reset()
-        measure = Measurement(self.model, self.measurement_noise, self.measurement_delay, self.seed, q, v)
+        cutoff = self.velocity_cutoff_hz
+        estimator = None if cutoff is None else VelocityEstimator(self.plant, self.dt, cutoff)
+        measure = Measurement(self.model, self.measurement_noise, self.measurement_delay, self.seed, q, v, estimator)
         measured = measure(q, v)
         controller.reset(float(t0), measured[0].copy(), measured[1].copy())
         every = max(1, steps // _PROGRESS_REPORTS)
         if progress is not None:
             progress(0.0)
         bound, zero, log_forces = self.disturbances, np.zeros(nv), self._log_forces
-        has_forces, active, period, dt, record = (
-            bound.has_forces,
-            bound.active,
-            self._physics.period,
-            self.dt,
-            recorder.record,
-        )
+        has_forces, active, dt, record = bound.has_forces, bound.active, self.dt, recorder.record
+        period = self._physics.period
         exact, times = measure.exact, recorder.times  # exact: the controller sees (q, v)
         # The state alternates between two pairs of arrays: the physics writes the next state while reading this one.
         states = ((np.empty(nq), np.empty(nv)), (np.empty(nq), np.empty(nv)))
@@ -386,6 +384,8 @@ class Simulator:
             "torque_limits": self._limits_name, "disturbances": len(self.disturbances),
             "measurement_noise_q": self.measurement_noise[0], "measurement_noise_v": self.measurement_noise[1],
             "measurement_delay": self.measurement_delay, "seed": self.seed,
+            "torque_rate_limit": "none" if self.torque_rate_limit is None else "custom",
+            "velocity_cutoff_hz": 0.0 if self.velocity_cutoff_hz is None else self.velocity_cutoff_hz,
         }  # fmt: skip
 
     def __repr__(self) -> str:
@@ -393,7 +393,8 @@ class Simulator:
             f"Simulator({self.plant.name!r}, dt={self.dt}, physics_dt={self._h}, "
             f"integrator={self.integrator!r}, engine={self.engine!r}, "
             f"disturbances={len(self.disturbances)}, torque_limits={self._limits_name!r}, "
-            f"joint_limits={self.joint_limits!r}, "
+            f"joint_limits={self.joint_limits!r}, torque_rate_limit={self.torque_rate_limit is not None}, "
+            f"velocity_cutoff_hz={self.velocity_cutoff_hz}, "
             f"measurement_noise={self.measurement_noise}, measurement_delay={self.measurement_delay}, "
             f"seed={self.seed})"
         )
