@@ -183,12 +183,11 @@ class PPCParams:
             raise ControllerError(
                 f"unknown funnel_recovery {self.funnel_recovery!r}; choose one of {list_choices(FUNNEL_RECOVERIES)}"
             )
-        if self.torque_limits is not None:
-            for i, limit in enumerate(self.torque_limits):
-                _positive(limit, f"torque_limits[{i}]", "[N m]")
-        if self.torque_rate_limit is not None:
-            for i, rate in enumerate(np.atleast_1d(np.asarray(self.torque_rate_limit, dtype=float))):
-                _positive(float(rate), f"torque_rate_limit[{i}]", "[N m/s]")
+        for name, unit in (("torque_limits", "[N m]"), ("torque_rate_limit", "[N m/s]")):
+            values = getattr(self, name)
+            for i, value in enumerate(np.atleast_1d(np.asarray(() if values is None else values, dtype=float))):
+                if not value > 0:  # inf: no limit on that joint
+                    raise ControllerError(f"{name}[{i}] must be > 0 {unit} (inf for none), got {value}")
         _positive(self.kp_rate, "kp_rate", "[1/s]")
         _positive(self.barrier_frequency, "barrier_frequency", "[rad/s]")
         _positive(self.observer_rate, "observer_rate", "[1/s]")
