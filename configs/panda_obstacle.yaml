@@ -2,6 +2,9 @@
 # during every hold swings the elbow sideways (+y, about 5 cm when nothing is in the way); the box stands 2 cm from
 # the elbow (panda_link3's collision mesh) at rest, so the pushed body meets it and leans on it while the hand
 # holds its set point in the funnel. metrics.json reports the contact (steps, peak normal force per link).
+# The body is the soft one of the inertia-scaled posture spring alone (kv_floor: 0): with the default floor of
+# 50 N m/rad (docs/derivation.md §6.1) the elbow yields only about 1.4 cm in a hold, less than it sweeps sideways
+# during the moves, so no box placement meets it in the holds without touching it in the moves (measured).
 name: panda_obstacle
 robot:
   example: panda
@@ -9,6 +12,7 @@ robot:
   q0: [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
 controller:
   type: ppc
+  kv_floor: 0.0        # [N m/rad]: a compliant body, to meet the box
 funnel:
   rho_inf: 0.01
   decay: 2.0

@@ -43,12 +43,21 @@ _PLANAR_LIMITS: tuple[tuple[str, str, TorqueLimit], ...] = (
     ("limits_tight", "[220, 75, 10] N m", (220.0, 75.0, 10.0)),
 )
 
-#: The scenarios run by default: the paper's planar arm (minimum-jerk moves) and the Panda's mid-link push.
+#: The scenarios run by default: the paper's planar arm (minimum-jerk moves), the Panda's mid-link push, and the
+#: Panda as a real arm sees it (``panda_realistic.yaml``).
 SCENARIOS: tuple[RobustnessScenario, ...] = (
     RobustnessScenario("paper_planar_minjerk", CONFIGS / "paper_planar_minjerk.yaml", _PLANAR_LIMITS),
     RobustnessScenario(
         "panda_push",
         CONFIGS / "panda_push.yaml",
+        (
+            ("limits_urdf", "URDF (87 / 12 N m)", "urdf"),
+            ("limits_tight", "[4, 7.5, 7, 27, 1.5, 3.5, 0.5] N m", _PANDA_TIGHT),
+        ),
+    ),
+    RobustnessScenario(  # already noisy, delayed, rate-limited, with a mass error: each fault is added to those
+        "panda_realistic",
+        CONFIGS / "panda_realistic.yaml",
         (
             ("limits_urdf", "URDF (87 / 12 N m)", "urdf"),
             ("limits_tight", "[4, 7.5, 7, 27, 1.5, 3.5, 0.5] N m", _PANDA_TIGHT),
