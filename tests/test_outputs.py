@@ -4,6 +4,10 @@ the parent, nothing left running."""
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -136,3 +140,28 @@ def test_a_figure_process_never_sent_a_log_ends_on_close(scenario: Scenario) -> 
     figures.close()
     figures.close()  # twice is fine
     assert children() == before
+
+
+def test_a_figure_process_ends_when_its_parent_is_killed(tmp_path: Path) -> None:
+    script = (
+        "import os, signal, sys; sys.path.insert(0, sys.argv[1]); from test_outputs import *; "
+        "from nsppc.config import load_config; from nsppc.experiment import build_scenario; "
+        "s = build_scenario(load_config(ROOT / 'configs/paper_planar_step.yaml')); "
+        "f = FigureProcess.start(s); print(f._process.pid, flush=True); os.kill(os.getpid(), signal.SIGKILL)"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", script, str(ROOT / "tests")], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == -signal.SIGKILL
+    child = int(result.stdout.split()[0])
+    deadline = time.monotonic() + 20.0
+    while Path(f"/proc/{child}").exists() and time.monotonic() < deadline:
+        stat = Path(f"/proc/{child}/stat").read_text() if Path(f"/proc/{child}/stat").exists() else ""
+        if stat and stat[stat.rindex(")") + 2] == "Z":
+            break  # a zombie has ended; only its entry waits for a reaper
+        time.sleep(0.1)
+    stat_path = Path(f"/proc/{child}/stat")
+    outlived = stat_path.exists() and stat_path.read_text().split(")")[-1].split()[0] != "Z"
+    if outlived:
+        os.kill(child, signal.SIGKILL)  # leave nothing running, then fail
+    assert not outlived, "the figure process outlived its killed parent"

@@ -18,6 +18,7 @@ the exception it raised, which :meth:`FigureProcess.result` raises again in the 
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import multiprocessing
 import signal
 import sys
@@ -38,6 +39,8 @@ if TYPE_CHECKING:
     from nsppc.experiment import Scenario
 
 __all__ = ["FigureProcess", "draw_figures"]
+
+_PR_SET_PDEATHSIG = 1  # prctl(2) option: the signal a process gets when its parent dies (Linux)
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
@@ -82,8 +85,17 @@ def _prepare(scenario: Scenario) -> None:
     funnel.bounds(funnel.rho(0.0)[0])
 
 
-def _serve(scenario: Scenario, conn: Connection) -> None:
+def _end_with_parent() -> None:
+    """Have Linux end this process when its parent dies (``PR_SET_PDEATHSIG``), however the parent dies."""
+    with contextlib.suppress(OSError, AttributeError):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+def _serve(scenario: Scenario, conn: Connection, parent_end: Connection) -> None:
     """The child: prepare, wait for one log, draw it, answer."""
+    parent_end.close()  # the fork's copy of the parent's end: without it, recv() never sees the parent go
+    _end_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle; the parent ends this process
     with contextlib.suppress(Exception):  # only a head start: the drawing meets the same error and reports it
         _prepare(scenario)
@@ -118,7 +130,7 @@ class FigureProcess:
             return None
         context = multiprocessing.get_context("fork")
         parent, child = context.Pipe()
-        process = context.Process(target=_serve, args=(scenario, child), name="nsppc-figures", daemon=True)
+        process = context.Process(target=_serve, args=(scenario, child, parent), name="nsppc-figures", daemon=True)
         process.start()
         child.close()
         return cls(process, parent)
