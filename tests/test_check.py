@@ -15,7 +15,7 @@ from conftest import ROOT
 from nsppc.check import check_config, predict, reference_path
 from nsppc.check.demand import funnel_motion
 from nsppc.cli import main
-from nsppc.config import parse_config
+from nsppc.config import load_config, parse_config
 from nsppc.experiment import build_scenario
 
 
@@ -110,3 +110,10 @@ def test_adapt_to_limits_slows_the_funnel_until_the_prediction_fits_and_records_
     assert main(["run", str(file), "--out", str(tmp_path / "out"), "--no-plots"]) == 0
     metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert metrics["funnel_adapted"] == report.adapted
+
+
+def test_the_realistic_panda_fits_its_actuators_as_its_run_shows() -> None:
+    # its run (configs/panda_realistic.yaml) needs no clipping by the simulator: at most 0.31 of the torque limits
+    # and 1000 N m/s; a 20 N push that switches on at a hold's start is not a rate the actuators must produce
+    report = check_config(load_config(ROOT / "configs" / "panda_realistic.yaml"))
+    assert report.fits, report.verdict

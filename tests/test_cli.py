@@ -247,3 +247,25 @@ def test_run_prints_the_check_s_verdict_first_with_torque_limits(tmp_path: Path)
     free = nsppc("run", str(short_config(tmp_path)), "--out", str(tmp_path / "free"), "--no-plots")
     assert free.returncode == 0 and not free.stdout.startswith("check:")  # no limits: nothing to check
     assert json.loads((tmp_path / "free" / "metrics.json").read_text())["funnel_adapted"] is None
+
+
+def test_a_check_that_cannot_be_made_warns_and_the_run_goes_on(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import dataclasses
+
+    import nsppc.check
+    from nsppc import cli
+    from nsppc.config import load_config
+    from nsppc.errors import ConfigError
+
+    config = load_config(short_config(tmp_path, simulation__torque_limits=[2000, 2000, 2000]))
+
+    def cannot(_: object) -> None:
+        raise ConfigError("reference: IK of the path's sample at t = 0.25 s did not converge")
+
+    monkeypatch.setattr(nsppc.check, "check_config", cannot)
+    assert cli._check_first(config) is config  # the run goes on with its own funnel
+    assert "nsppc: warning: the actuator check could not be made (reference: IK" in capsys.readouterr().err
+    with pytest.raises(ConfigError, match="did not converge"):  # asked for the check's funnel: an error
+        cli._check_first(dataclasses.replace(config, adapt_to_limits=True))

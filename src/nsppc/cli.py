@@ -89,14 +89,22 @@ def _check_first(config: Any) -> Any:
     """``nsppc check``'s verdict line before a run with actuator limits; the configuration to run (adapted funnel).
 
     A run whose demand does not fit still runs (the limits clip it, and the run measures what that costs); without
-    any torque or rate limit there is nothing to check and nothing is printed.
+    any torque or rate limit there is nothing to check and nothing is printed. A check that cannot be made (the IK
+    of a sample along the path fails, say) is a warning and the run goes on, unless ``funnel.adapt_to_limits``
+    asked for the check's funnel.
     """
     limited = config.simulation.torque_limits is not None or getattr(config.simulation, "torque_rate_limit", None)
     if not limited:
         return config
     from nsppc.check import check_config
 
-    report = check_config(config)
+    try:
+        report = check_config(config)
+    except NsppcError as error:
+        if config.adapt_to_limits:
+            raise
+        print(f"nsppc: warning: the actuator check could not be made ({error}); running without it", file=sys.stderr)
+        return config
     print(report.verdict, flush=True)
     return report.config
 

@@ -95,12 +95,15 @@ class Demand:
         reference: ``τ_ref`` ``(K, nv)`` [N m] (signed).
         disturbance: ``τ_d`` ``(K, nv)`` [N m] (signed).
         funnel: Size of the funnel's share ``|τ_vel| + |Jᵀ Mx ë|`` ``(K, nv)`` [N m].
-        total: Bound on ``|τ|``: ``|τ_ref + τ_d + τ_vel| + |Jᵀ Mx ë|`` ``(K, nv)`` [N m] (the error may move
-            either way along its rows).
+        total: Estimate of the largest ``|τ|``: ``|τ_ref + τ_d + τ_vel| + |Jᵀ Mx ë|`` ``(K, nv)`` [N m] (the error
+            may move either way along its rows; with one sign pattern for all rows, rows of opposite signs can
+            cancel in ``Jᵀ Mx ë``, so it is an estimate, not a bound).
         nominal: The signed torque with the error riding its bound (``ë = σ ρ̈``) ``(K, nv)`` [N m], whose
             changes give :attr:`rate`.
-        rate: ``|Δ nominal| / Δt`` ``(K, nv)`` [N m/s] (0 at the first sample); over a restart of a step the
-            change happens within one control period.
+        rate: ``|Δ (nominal − τ_d)| / Δt`` ``(K, nv)`` [N m/s] (0 at the first sample); over a restart of a step
+            the change happens within one control period. A disturbance that switches on is left out: the
+            actuators answer it through the loop, not within one period (a 20 N push that starts at a hold's
+            start made every limited config a misfit).
     """
 
     path: ReferencePath
@@ -270,7 +273,8 @@ def predict(path: ReferencePath, spec: FunnelSpec) -> Demand:
     base = path.reference + path.disturbance + velocity_part
     nominal = base + riding
     rate = np.zeros((K, nv))
-    rate[1:] = np.abs(np.diff(nominal, axis=0)) / np.diff(path.t)[:, None]
+    commanded = nominal - path.disturbance  # what the controller must produce itself (see Demand.rate)
+    rate[1:] = np.abs(np.diff(commanded, axis=0)) / np.diff(path.t)[:, None]
     return Demand(
         path=path,
         funnel_spec=spec,
