@@ -143,6 +143,9 @@ def test_a_torque_rate_limit_bounds_every_change_of_the_command(planar: Robot) -
     ("kwargs", "message"),
     [
         ({"torque_rate_limit": (100.0, 0.0, 5.0)}, r"torque_rate_limit\[1\] must be > 0 \[N m/s\]"),
+        ({"torque_rate_limit": "fast"}, r"torque_rate_limit must be numbers \[N m/s\], got 'fast'"),
+        ({"kv_floor": "stiff"}, r"kv_floor must be a number >= 0 \[N m/rad\], got 'stiff'"),
+        ({"joint_limit_margin": 0.6}, r"joint_limit_margin must be in \[0, 0.5\)"),
         ({"funnel_recovery": "ignore"}, r"unknown funnel_recovery 'ignore'; choose one of widen, clamp"),
         ({"widen_factor": 0.5}, r"widen_factor must be >= 1"),
         ({"control_period": 0.0}, r"control_period must be > 0 \[s\]"),

@@ -17,6 +17,7 @@ from typing import Any
 
 from nsppc.assets import configs_dir
 from nsppc.atomic import atomic_write_bytes
+from nsppc.bench.cells import cell as _cell
 from nsppc.config import ControllerConfig, ExperimentConfig, ReferenceConfig, load_config
 from nsppc.control.protocol import controller_type
 from nsppc.experiment import build_scenario, run_experiment
@@ -96,7 +97,7 @@ def _run_one(scenario: str, controller: str, path: Path, folder: Path, setpoints
     atomic_write_bytes(stamp, (json.dumps(wanted) + "\n").encode())
     m = result.metrics
     print(
-        f"  {scenario} / {controller}: peak hold error {_fmt(m.peak_hold_error, 1e3)} mm, "
+        f"  {scenario} / {controller}: peak hold error {_cell(m.peak_hold_error, 1e3)} mm, "
         f"funnel violations {m.funnel_violations}{', DIVERGED' if m.diverged else ''}",
         file=sys.stderr,
     )
@@ -117,16 +118,6 @@ def _summary_row(run: BenchRun) -> dict[str, Any]:
     metrics = {key: value for key, value in run.metrics.items() if key != "controller"}
     head = {"scenario": run.scenario, "controller": run.controller, "controller_type": run.metrics.get("controller")}
     return {**head, **metrics}
-
-
-def _fmt(value: Any, scale: float = 1.0, digits: int = 3) -> str:
-    if value is None:
-        return "–"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, int):
-        return str(value)
-    return f"{value * scale:.{digits}f}"
 
 
 def _summary_markdown(runs: list[BenchRun], command: str) -> str:
@@ -158,12 +149,12 @@ def _summary_markdown(runs: list[BenchRun], command: str) -> str:
             if ppc is not None and m.get("peak_hold_error"):
                 ratio = ppc.metrics["peak_hold_error"] / m["peak_hold_error"]
             lines.append(
-                f"| {r.controller} | {_fmt(m['diverged'])} | {_fmt(m['funnel_violations'])} | "
-                f"{_fmt(m.get('min_funnel_margin'))} | {_fmt(m.get('peak_hold_error'), 1e3)} | "
-                f"{_fmt(sum(finals) / len(finals) if finals else None, 1e3)} | "
-                f"{_fmt(max(deflections) if deflections else None, digits=4)} | "
-                f"{_fmt(m.get('max_torque'), digits=1)} | "
-                f"{_fmt(ratio, digits=2)} |"
+                f"| {r.controller} | {_cell(m['diverged'])} | {_cell(m['funnel_violations'])} | "
+                f"{_cell(m.get('min_funnel_margin'))} | {_cell(m.get('peak_hold_error'), 1e3)} | "
+                f"{_cell(sum(finals) / len(finals) if finals else None, 1e3)} | "
+                f"{_cell(max(deflections) if deflections else None, digits=4)} | "
+                f"{_cell(m.get('max_torque'), digits=1)} | "
+                f"{_cell(ratio, digits=2)} |"
             )
         lines += ["", f"![{scenario}](plots/{scenario}.png)", ""]
     return "\n".join(lines) + "\n"

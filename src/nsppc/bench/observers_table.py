@@ -14,6 +14,8 @@ import csv
 import io
 from typing import Any
 
+from nsppc.bench.cells import cell as _cell
+
 __all__ = ["CSV_COLUMNS", "REFERENCE", "WORSE_MARGIN", "csv_text", "observers_markdown", "verdicts"]
 
 #: The observer every other one is compared with.
@@ -125,16 +127,6 @@ def csv_text(runs: list[dict[str, Any]]) -> str:
     return buffer.getvalue()
 
 
-def _fmt(value: Any, scale: float = 1.0, digits: int = 3) -> str:
-    if value is None:
-        return "–"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, int):
-        return str(value)
-    return f"{value * scale:.{digits}f}"
-
-
 def observers_markdown(summary: dict[str, Any]) -> str:
     """``observers.md`` (and ``benchmarks/OBSERVERS.md``): the command, the per-scenario matrix, totals, every run.
 
@@ -165,7 +157,7 @@ def observers_markdown(summary: dict[str, Any]) -> str:
         cells = []
         for observer in observers:
             run = group.get(observer)
-            text = "–" if run is None else _fmt(run["peak_hold_error"], 1e3)
+            text = "–" if run is None else _cell(run["peak_hold_error"], 1e3)
             if run is not None and run["funnel_violations"]:
                 text += f" ({run['funnel_violations']} viol.)"
             cells.append(f"**{text}**" if run is not None and run["best"] else text)
@@ -188,7 +180,7 @@ def observers_markdown(summary: dict[str, Any]) -> str:
         worse_in = ", ".join(total["worse_than_none_in"]) or ("–" if observer == REFERENCE else "none")
         lines.append(
             f"| {observer} | {total['best_in']} | {worse_in} | {total['funnel_violations']} | "
-            f"{_fmt(total['max_ratio_to_none'], digits=2)} |"
+            f"{_cell(total['max_ratio_to_none'], digits=2)} |"
         )
     lines += [
         "",
@@ -200,11 +192,11 @@ def observers_markdown(summary: dict[str, Any]) -> str:
     ]
     for run in runs:
         lines.append(
-            f"| {run['scenario']} | {run['observer']} | {_fmt(run['diverged'])} | {_fmt(run['funnel_violations'])} | "
-            f"{_fmt(run['min_funnel_margin'])} | {_fmt(run['peak_hold_error'], 1e3)} | "
-            f"{_fmt(run['mean_final_hold_error'], 1e3)} | {_fmt(run['max_torque'], digits=1)} | "
-            f"{_fmt(run['max_null_deflection'], digits=3)} | {_fmt(run['ratio_to_none'], digits=2)} | "
-            f"{_fmt(run['worse_than_none'])} |"
+            f"| {run['scenario']} | {run['observer']} | {_cell(run['diverged'])} | {_cell(run['funnel_violations'])} | "
+            f"{_cell(run['min_funnel_margin'])} | {_cell(run['peak_hold_error'], 1e3)} | "
+            f"{_cell(run['mean_final_hold_error'], 1e3)} | {_cell(run['max_torque'], digits=1)} | "
+            f"{_cell(run['max_null_deflection'], digits=3)} | {_cell(run['ratio_to_none'], digits=2)} | "
+            f"{_cell(run['worse_than_none'])} |"
         )
     lines += [
         "",

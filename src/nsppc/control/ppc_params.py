@@ -185,7 +185,11 @@ class PPCParams:
             )
         for name, unit in (("torque_limits", "[N m]"), ("torque_rate_limit", "[N m/s]")):
             values = getattr(self, name)
-            for i, value in enumerate(np.atleast_1d(np.asarray(() if values is None else values, dtype=float))):
+            try:
+                array = np.atleast_1d(np.asarray(() if values is None else values, dtype=float))
+            except (TypeError, ValueError):
+                raise ControllerError(f"{name} must be numbers {unit}, got {values!r}") from None
+            for i, value in enumerate(array):
                 if not value > 0:  # inf: no limit on that joint
                     raise ControllerError(f"{name}[{i}] must be > 0 {unit} (inf for none), got {value}")
         _positive(self.kp_rate, "kp_rate", "[1/s]")
@@ -196,8 +200,9 @@ class PPCParams:
         _positive(self.null_damping, "null_damping", "[-]")
         _positive(self.max_null_step, "max_null_step", "[-]")
         for name, unit in (("kv_floor", "[N m/rad]"), ("kv_floor_prismatic", "[N/m]"), ("joint_limit_gain", "[-]")):
-            if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
-                raise ControllerError(f"{name} must be >= 0 {unit}, got {getattr(self, name)}")
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
+                raise ControllerError(f"{name} must be a number >= 0 {unit}, got {value!r}")
         if not (np.isfinite(self.joint_limit_margin) and 0 <= self.joint_limit_margin < 0.5):
             raise ControllerError(
                 "joint_limit_margin must be in [0, 0.5) (a fraction of each joint's range), "
