@@ -129,7 +129,7 @@ def decomposition(gains: Any, model: Any, state: Any, v: FloatArray, w: Any) -> 
     """
     M, C_T, g = model.M, model.C_T, model.g
     n, R = v.shape[0], w.R
-    null_basis(w.J_e, state.Zt, state.follow, w.U, R, w.Q1t, w.basis_rows, w.basis_small)
+    null_basis(w.J_e, state.Zt, state.follow, w.U, R, w.Q1t, w.basis)
     state.follow = True
     sigma_min = warm_smallest_singular_value(R, w.sigma_work, state.V_sigma)
     mu2 = damping_kernel(sigma_min, gains.threshold, gains.max_damping)

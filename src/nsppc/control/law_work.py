@@ -12,16 +12,18 @@ import numpy as np
 from numba import types
 from numba.experimental import structref
 
+from nsppc.control.basis_work import BASIS_WORK, new_basis_work
 from nsppc.control.linalg import kernel
 from nsppc.control.records import COMPILED, matrix, new, record_type, vector
 from nsppc.control.task import ERROR_SCRATCH_ROWS
 
 #: The step's work arrays (name → number of dimensions), made once per reset by :func:`new_work`, which gives
-#: each its shape and meaning. Holding them keeps the step free of allocation.
+#: each its shape and meaning. Holding them keeps the step free of allocation. Besides them, ``basis`` holds the
+#: null-space basis kernels' own scratch (:mod:`nsppc.control.basis_work`).
 WORK_FIELDS: dict[str, int] = {
     "J6": 2, "J6dot": 2, "pose": 2, "e": 1, "edot": 1, "b": 1, "J_e": 2, "Jdot_e": 2, "error_scratch": 2,
     "q_tilde": 1, "rho": 2, "rho_dot": 1, "rho_ddot": 1, "xi": 1, "L_dot": 1, "margin": 1, "z": 1, "target": 1,
-    "U": 2, "R": 2, "Q1t": 2, "basis_rows": 2, "basis_small": 2, "sigma_work": 2, "L": 2, "Y1t": 2, "Yt": 2,
+    "U": 2, "R": 2, "Q1t": 2, "sigma_work": 2, "L": 2, "Y1t": 2, "Yt": 2,
     "S": 2, "A": 2, "G": 2, "L_A": 2, "L_S": 2, "L_G": 2, "Mx": 2, "column": 1, "eig_values": 1,
     "eig_vectors": 2, "eig_work": 2, "J_sharp_t": 2, "Mdot": 2, "M_v": 1, "nle": 1, "drift": 1, "tau_hat": 1,
     "task_force_hat": 1, "force_hat_change": 1, "Mx_z": 1, "Y_Mx_z": 1, "inner": 1, "A_dot_Mx_z": 1,
@@ -42,7 +44,9 @@ if COMPILED:
         """A compiled ``work`` record."""
 
     structref.define_boxing(_WorkType, Work)  # type: ignore[no-untyped-call]
-    WORK = record_type(_WorkType, **{name: vector if ndim == 1 else matrix for name, ndim in WORK_FIELDS.items()})
+    WORK = record_type(
+        _WorkType, **{name: vector if ndim == 1 else matrix for name, ndim in WORK_FIELDS.items()}, basis=BASIS_WORK
+    )
 else:
     WORK = None
 
@@ -65,7 +69,7 @@ def new_work(n: int, m: int) -> Any:
     # 4. the QR factors of J_eᵀ (reflectors U, R, Q₁ᵀ) and the basis kernels' scratch; σ_min's scratch; the
     #    factors of §12 (L, Y₁ᵀ, Yᵀ, S, J M⁻¹ Jᵀ as A, J Jᵀ as G, their Cholesky factors) and Mx, J#ᵀ, Ṁ
     work.U, work.R, work.Q1t = np.zeros((m, n)), np.zeros((m, m)), np.zeros((m, n))
-    work.basis_rows, work.basis_small = np.zeros((3 * m + 1, n)), np.zeros((4 * m + 2, m))
+    work.basis = new_basis_work(n, m)  # the basis kernels' own scratch
     work.sigma_work, work.L, work.Y1t, work.Yt = np.zeros((m, m)), np.zeros((n, n)), np.zeros((m, n)), np.zeros((m, n))
     work.S, work.A, work.G = np.zeros((m, m)), np.zeros((m, m)), np.zeros((m, m))
     work.L_A, work.L_S, work.L_G, work.Mx = np.zeros((m, m)), np.zeros((m, m)), np.zeros((m, m)), np.zeros((m, m))

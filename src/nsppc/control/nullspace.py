@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from nsppc.control.basis_work import new_basis_work
 from nsppc.control.linalg import (
     apply_q,
     form_q,
@@ -118,24 +119,17 @@ _SERIES_LIMIT = 1e-2
 
 
 @kernel
-def _polar_align(Q1t: FloatArray, Zt: FloatArray, wide: FloatArray, narrow: FloatArray) -> bool:
+def _polar_align(Q1t: FloatArray, Zt: FloatArray, work: Any) -> bool:
     """Replace the orthonormal basis ``Zt`` (r × n, rows) by the polar factor of its projection off ``Q1t``'s rows.
 
     ``Q1t`` (m × n) has orthonormal rows spanning the complement of the new null space. Returns ``False``
     (``Zt`` unchanged) when the projection has lost rank, see :data:`_FOLLOW_LIMIT`. With ``W = Z − Q₁B`` and
     ``W Bᵀ = Z Bᵀ − Q₁ B Bᵀ``, the update is ``Z ← Z + (W Bᵀ H − Q₁) B``: three n × m × r products.
-    ``wide`` is scratch of ``2m`` rows of width ``n``, ``narrow`` of ``4m + 2`` rows of width ``m``.
+    ``work``: the scratch record (:func:`nsppc.control.basis_work.new_basis_work`).
     """
     r, n = Zt.shape
     m = Q1t.shape[0]
-    B = wide[0:m, 0:r]
-    Pt = wide[m : 2 * m]
-    G = narrow[0:m]
-    V = narrow[m : 2 * m]
-    eig_work = narrow[2 * m : 3 * m]
-    H = narrow[3 * m : 4 * m]
-    x = narrow[4 * m]
-    h = narrow[4 * m + 1]
+    B, Pt, G, V, eig_work, H, x, h = work.B, work.Pt, work.G, work.V, work.eig_work, work.H, work.x, work.h
     for a in range(m):  # B = Q₁ᵀ Z
         for c in range(r):
             s = 0.0
@@ -227,8 +221,7 @@ def null_basis(
     U: FloatArray,
     R: FloatArray,
     Q1t: FloatArray,
-    wide: FloatArray,
-    narrow: FloatArray,
+    work: Any,
 ) -> bool:
     """The null-space basis of ``J`` (m × n) into the rows of ``Zt`` (r × n), aligned to the one it holds if ``follow``.
 
@@ -241,15 +234,13 @@ def null_basis(
         :func:`nsppc.control.linalg.householder`).
         R: Out: the triangular factor ``(m, m)``; its singular values are those of ``J``, and ``J = Rᵀ Q₁ᵀ``.
         Q1t: Out: ``Q₁ᵀ`` ``(m, n)``, orthonormal rows spanning the row space of ``J`` (the complement of ``Z``).
-        wide: Scratch of ``3m + 1`` rows of width ``n`` (C-ordered).
-        narrow: Scratch of ``4m + 2`` rows of width ``m``.
+        work: The scratch record (:func:`nsppc.control.basis_work.new_basis_work`).
 
     Returns:
         Whether the new basis follows the previous one (``False`` at the first call or after a jump).
     """
     m, n = J.shape
-    At = wide[0:m]
-    column = wide[m]
+    At, column = work.At, work.column
     for a in range(m):
         for i in range(n):
             At[a, i] = J[a, i]
@@ -260,7 +251,7 @@ def null_basis(
         apply_q(U, column, a + 1)  # H_(a+1) … leave e_a unchanged
         for i in range(n):
             Q1t[a, i] = column[i]
-    if follow and _polar_align(Q1t, Zt, wide[m + 1 :], narrow):
+    if follow and _polar_align(Q1t, Zt, work):
         return True
     for c in range(n - m):
         row = Zt[c]
@@ -280,7 +271,7 @@ def basis_kernel(J: FloatArray, Z: FloatArray, follow: bool, Q: FloatArray, R: F
     m, n = J.shape
     U, Q1t = np.empty((m, n)), np.empty((m, n))
     Zt = np.ascontiguousarray(Z.T)
-    follows = null_basis(J, Zt, follow, U, R, Q1t, np.empty((3 * m + 1, n)), np.empty((4 * m + 2, m)))
+    follows = null_basis(J, Zt, follow, U, R, Q1t, new_basis_work(n, m))
     for i in range(n):
         for c in range(n - m):
             Z[i, c] = Zt[c, i]
