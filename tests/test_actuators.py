@@ -18,7 +18,6 @@ from nsppc.sim.actuators import (
     check_torque_rate_limit,
     limit_kernel,
     saturate,
-    saturate_kernel,
 )
 
 PLANAR_URDF = Path(__file__).resolve().parents[1] / "urdf" / "planar3" / "planar3.urdf"
@@ -29,14 +28,14 @@ def planar() -> Robot:
     return Robot.from_urdf(PLANAR_URDF, ee_frame="ee", task="xy")
 
 
-def test_saturate_kernel_codes() -> None:
-    limits, out = np.array([1.0, 2.0, math.inf]), np.empty(3)
-    assert saturate_kernel(np.array([0.5, -1.0, 1e9]), limits, out) == 0
+def test_limit_kernel_without_a_previous_torque_clips_to_the_torque_limits_only() -> None:
+    limits, out, no_rate = np.array([1.0, 2.0, math.inf]), np.empty(3), np.zeros(3)  # rate steps unused
+    assert limit_kernel(np.array([0.5, -1.0, 1e9]), limits, no_rate, False, out) == 0
     np.testing.assert_array_equal(out, [0.5, -1.0, 1e9])
-    assert saturate_kernel(np.array([3.0, -5.0, 0.0]), limits, out) == 1
+    assert limit_kernel(np.array([3.0, -5.0, 0.0]), limits, no_rate, False, out) == CLIPPED
     np.testing.assert_array_equal(out, [1.0, -2.0, 0.0])
-    assert saturate_kernel(np.array([0.0, math.nan, 0.0]), limits, out) == -1
-    assert saturate_kernel(np.array([0.0, 0.0, -math.inf]), limits, out) == -1
+    assert limit_kernel(np.array([0.0, math.nan, 0.0]), limits, no_rate, False, out) == -1
+    assert limit_kernel(np.array([0.0, 0.0, -math.inf]), limits, no_rate, False, out) == -1
 
 
 def test_saturate() -> None:

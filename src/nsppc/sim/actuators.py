@@ -26,7 +26,6 @@ __all__ = [
     "check_torque_rate_limit",
     "limit_kernel",
     "saturate",
-    "saturate_kernel",
 ]
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
@@ -39,25 +38,6 @@ RateLimitSpec = float | FloatArray | Sequence[float] | None
 CLIPPED, RATE_LIMITED = 1, 2
 #: Excess over the rate bound, relative to ``rate_limit · dt``, that :func:`limit_kernel` clips without counting [-].
 RATE_TOLERANCE = 1e-9
-
-
-@kernel
-def saturate_kernel(tau: FloatArray, limits: FloatArray, out: FloatArray) -> int:
-    """Clip ``tau`` [N m] to ``±limits`` into ``out``: −1 if ``tau`` is not finite, 1 if an entry was clipped, else 0.
-
-    ``limits`` has ``inf`` for a joint without a limit; on −1, ``out`` is incomplete.
-    """
-    clipped = 0
-    for i in range(tau.shape[0]):
-        value = tau[i]
-        if not math.isfinite(value):
-            return -1
-        if value > limits[i]:
-            value, clipped = limits[i], 1
-        elif value < -limits[i]:
-            value, clipped = -limits[i], 1
-        out[i] = value
-    return clipped
 
 
 @kernel

@@ -246,7 +246,7 @@ class Simulator:
         applied = tau_array
         if self.torque_limits is not None:
             applied = np.empty(self._nv)
-            if actuators.saturate_kernel(tau_array, self._limits, applied) < 0:
+            if actuators.limit_kernel(tau_array, self._limits, self._limits, False, applied) < 0:  # no rate here
                 applied = np.clip(tau_array, -self._limits, self._limits)  # NaN stays NaN: the state blows up
         q_out, v_out = np.empty(self._nq), np.empty(self._nv)
         self._physics.period(q, v, applied, None, float(t), q_out, v_out)
