@@ -10,7 +10,6 @@ robot:
   q0: [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
 controller:
   type: ppc
-  barrier_frequency: 30.0   # [rad/s]: the default 100 answers the estimated velocity's noise with torque changes beyond the rate limit (148 steps outside the funnel, measured)
 funnel:
   rho_inf: 0.01
   decay: 2.0
@@ -30,7 +29,8 @@ simulation:
   torque_limits: urdf
   torque_rate_limit: 1000.0
   measurement_noise: [1.0e-4, 0.0]   # [rad, rad/s]: on q only; the velocity is estimated from q
-  velocity_estimate: {cutoff_hz: 30.0}
+  velocity_estimate: {cutoff_hz: 30.0}   # no velocity sensor; with the state filter, the filter estimates v from q
+  state_filter: {bandwidth_hz: 5.0}      # [Hz]: the default 2 lags behind the push on this light arm (1.55 mm, measured)
   measurement_delay: 1
   plant_mass_perturbation: 0.1
   seed: 0

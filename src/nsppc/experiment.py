@@ -24,7 +24,7 @@ from nsppc.control.funnel import FunnelSpec
 from nsppc.control.protocol import Controller, controller_type
 from nsppc.control.reference import Plan, Setpoints
 from nsppc.errors import ConfigError, NsppcError, RobotModelError
-from nsppc.hardware import hardware_params, rate_limits
+from nsppc.hardware import hardware_params, rate_limits, with_state_filter
 from nsppc.metrics import RunMetrics, compute_metrics
 from nsppc.metrics_series import task_errors
 from nsppc.model.configuration import as_configuration
@@ -195,6 +195,7 @@ def build_scenario(config: ExperimentConfig) -> Scenario:
         controller = kind.factory(robot, reference, params)
     except NsppcError as error:
         raise ConfigError(f"controller: {error}") from None
+    controller = with_state_filter(config, robot, controller)  # on a noisy measurement, by default
 
     sc = config.simulation
     plant = robot.copy(sc.plant_mass_scale, sc.plant_mass_scales(robot.model.njoints - 1))
@@ -341,6 +342,7 @@ def run_experiment(
         **contact_json(scenario.simulator, log),
         "warnings": list(getattr(scenario.controller, "warnings", [])),  # e.g. PPC's sample-time check
         "funnel_adapted": scenario.config.funnel_adapted,  # nsppc.check's adapted funnel, or None
+        "state_filter_hz": scenario.config.simulation.state_filter_hz,  # the controller acted on its estimate
         "timings_s": timings,
     }
     atomic_write_bytes(metrics_path, (json.dumps(record, indent=2, allow_nan=False) + "\n").encode())

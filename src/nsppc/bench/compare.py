@@ -34,6 +34,7 @@ SCENARIOS: tuple[tuple[str, str], ...] = (
     ("panda_torque", "panda_torque.yaml"),
     ("panda_push", "panda_push.yaml"),
     ("panda_pose", "panda_pose.yaml"),
+    ("panda_realistic", "panda_realistic.yaml"),
 )
 CONTROLLERS: tuple[str, ...] = ("ppc", "pid_task", "pid_joint", "impedance")
 #: Label of the extra PPC run with the scenario config's own gains (the paper's, for the planar scenarios); it

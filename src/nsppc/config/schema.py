@@ -135,6 +135,10 @@ class SimulationConfig:
         velocity_cutoff_hz: ``velocity_estimate.cutoff_hz``: the controller is given the velocity estimated from
             the measured configurations by a low-pass filtered difference with this cutoff [Hz]
             (:class:`nsppc.control.velocity.VelocityEstimator`); ``None``: the measured velocity.
+        state_filter_hz: The bandwidth [Hz] of the model-based state filter the controller acts through
+            (:class:`nsppc.control.state_filter.StateFilter`), or ``None`` for none; ``state_filter: auto``, the
+            default, puts one at the default bandwidth in front of the controller whenever the measurement is
+            noisy.
     """
 
     dt: float = 1e-3
@@ -152,6 +156,7 @@ class SimulationConfig:
     seed: int = 0
     torque_rate_limit: float | tuple[float, ...] | None = None
     velocity_cutoff_hz: float | None = None
+    state_filter_hz: float | None = None
 
     def plant_mass_scales(self, bodies: int) -> tuple[float, ...] | None:
         """The random per-link factors of the plant's masses and inertias, or ``None`` without a perturbation.
