@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import itertools
 import json
 from pathlib import Path
@@ -171,6 +172,9 @@ def planar_config(simulation: dict[str, Any]) -> dict[str, Any]:
 def test_state_filter_key(tmp_path: Path) -> None:
     noisy = {"measurement_noise": [1e-4, 1e-3]}
     assert parse_config(planar_config({}), tmp_path, "x").simulation.state_filter_hz is None  # auto, noiseless
+    quiet = parse_config(planar_config({}), tmp_path, "x").simulation
+    later = dataclasses.replace(quiet, measurement_noise=(1e-4, 0.0))
+    assert later.state_filter_hz == DEFAULT_BANDWIDTH_HZ  # auto follows a noise set after parsing
     assert parse_config(planar_config(noisy), tmp_path, "x").simulation.state_filter_hz == DEFAULT_BANDWIDTH_HZ
     assert (
         parse_config(planar_config({**noisy, "state_filter": "none"}), tmp_path, "x").simulation.state_filter_hz is None

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from nsppc.control.funnel import FunnelSpec
+from nsppc.control.state_filter import DEFAULT_BANDWIDTH_HZ
 from nsppc.errors import ConfigError
 from nsppc.sim.obstacles import Obstacle
 
@@ -135,10 +136,9 @@ class SimulationConfig:
         velocity_cutoff_hz: ``velocity_estimate.cutoff_hz``: the controller is given the velocity estimated from
             the measured configurations by a low-pass filtered difference with this cutoff [Hz]
             (:class:`nsppc.control.velocity.VelocityEstimator`); ``None``: the measured velocity.
-        state_filter_hz: The bandwidth [Hz] of the model-based state filter the controller acts through
-            (:class:`nsppc.control.state_filter.StateFilter`), or ``None`` for none; ``state_filter: auto``, the
-            default, puts one at the default bandwidth in front of the controller whenever the measurement is
-            noisy.
+        state_filter: ``simulation.state_filter``: ``"auto"``, ``"none"`` or a bandwidth [Hz] of the model-based
+            state filter the controller acts through (:class:`nsppc.control.state_filter.StateFilter`); see
+            :attr:`state_filter_hz`.
     """
 
     dt: float = 1e-3
@@ -156,7 +156,18 @@ class SimulationConfig:
     seed: int = 0
     torque_rate_limit: float | tuple[float, ...] | None = None
     velocity_cutoff_hz: float | None = None
-    state_filter_hz: float | None = None
+    state_filter: str | float = "auto"
+
+    @property
+    def state_filter_hz(self) -> float | None:
+        """The state filter's bandwidth [Hz], or ``None`` for none.
+
+        ``"auto"`` is the default bandwidth whenever :attr:`measurement_noise` is not zero (so a noise set after
+        parsing, as the robustness benchmark sets it, gets the filter too), else none.
+        """
+        if self.state_filter == "auto":
+            return DEFAULT_BANDWIDTH_HZ if any(x > 0 for x in self.measurement_noise) else None
+        return None if self.state_filter == "none" else float(self.state_filter)
 
     def plant_mass_scales(self, bodies: int) -> tuple[float, ...] | None:
         """The random per-link factors of the plant's masses and inertias, or ``None`` without a perturbation.

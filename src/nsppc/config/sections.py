@@ -16,7 +16,6 @@ from nsppc.config.values import Section, choice, convert, count, parse_dataclass
 from nsppc.control.funnel import FunnelSpec
 from nsppc.control.protocol import controller_type, controller_types
 from nsppc.control.reference import PROFILES
-from nsppc.control.state_filter import DEFAULT_BANDWIDTH_HZ
 from nsppc.errors import ConfigError, SimulationError
 from nsppc.model.robot import TASKS
 from nsppc.sim.engines import ENGINES
@@ -293,7 +292,7 @@ def parse_simulation(data: object) -> SimulationConfig:
         seed=count(s, "seed", "[-]"),
         torque_rate_limit=_rate_limit(s.raw("torque_rate_limit", "none")),
         velocity_cutoff_hz=_velocity_estimate(s.raw("velocity_estimate", "none")),
-        state_filter_hz=_state_filter(s.raw("state_filter", "auto"), noise[0] > 0 or noise[1] > 0),
+        state_filter=_state_filter(s.raw("state_filter", "auto")),
     )
     s.finish(_SIMULATION_KEYS)
     return config
@@ -342,19 +341,17 @@ def _velocity_estimate(raw: object) -> float | None:
     return positive(s, "cutoff_hz", 0.0, "[Hz]")
 
 
-def _state_filter(raw: object, noisy: bool) -> float | None:
-    """``simulation.state_filter``: ``auto``, ``none`` or ``{bandwidth_hz: f}``, as a bandwidth [Hz] or ``None``.
-
-    ``auto`` is the default bandwidth when the measurement is ``noisy``, else none; ``f`` must be finite and > 0.
+def _state_filter(raw: object) -> str | float:
+    """``simulation.state_filter``: ``auto``, ``none`` or ``{bandwidth_hz: f}`` (``f`` finite and > 0 [Hz]).
 
     Raises:
         ConfigError: Another value, an unknown key or a missing ``bandwidth_hz``; the message names the key path.
     """
     path = "simulation.state_filter"
-    if raw == "auto":
-        return DEFAULT_BANDWIDTH_HZ if noisy else None
-    if raw in ("none", None):
-        return None
+    if raw in ("auto", "none"):
+        return str(raw)
+    if raw is None:
+        return "none"
     if not isinstance(raw, dict):
         raise ConfigError(f"{path}: expected 'auto', 'none' or a mapping {{bandwidth_hz: <Hz>}}, got {show(raw)}")
     s = Section(raw, path)
