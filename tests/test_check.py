@@ -16,7 +16,7 @@ from nsppc.check import check_config, predict, reference_path
 from nsppc.check.demand import funnel_motion
 from nsppc.cli import main
 from nsppc.config import load_config, parse_config
-from nsppc.experiment import build_scenario
+from nsppc.experiment import build_scenario, run_scenario
 
 
 def step_config(**changes: Any) -> dict[str, Any]:
@@ -110,6 +110,16 @@ def test_adapt_to_limits_slows_the_funnel_until_the_prediction_fits_and_records_
     assert main(["run", str(file), "--out", str(tmp_path / "out"), "--no-plots"]) == 0
     metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert metrics["funnel_adapted"] == report.adapted
+    # issue 15's target: inside the adapted funnel, the arm held, the holds within 2 mm ...
+    assert metrics["funnel_violations"] == 0 and not metrics["diverged"]
+    assert max(hold["max_error"] for hold in metrics["holds"]) < 2e-3
+    # ... because PPC's k1 was lowered with the decay; with the configured k1 the adapted funnel is lost
+    assert report.adapted["k1_configured"] == 10.0 and report.adapted["k1"] <= report.adapted["decay"] * 0.8 / 1.8
+    assert report.config.controller.params.k1 == report.adapted["k1"]
+    ppc = report.config.controller
+    fast_ppc = dataclasses.replace(ppc, params=dataclasses.replace(ppc.params, k1=10.0))
+    fast = dataclasses.replace(report.config, controller=fast_ppc)
+    assert run_scenario(build_scenario(fast)).metrics.funnel_violations > 0
 
 
 def test_the_realistic_panda_fits_its_actuators_as_its_run_shows() -> None:

@@ -12,7 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from nsppc.bench.robustness_scenarios import RobustnessScenario
+from nsppc.bench.robustness_scenarios import RobustnessScenario, TorqueLimit
 from nsppc.config import DisturbanceConfig, ExperimentConfig
 
 __all__ = [
@@ -91,6 +91,11 @@ def _simulation(config: ExperimentConfig, **changes: Any) -> ExperimentConfig:
     return dataclasses.replace(config, simulation=dataclasses.replace(config.simulation, **changes))
 
 
+def _saturated(config: ExperimentConfig, limits: TorqueLimit) -> ExperimentConfig:
+    """The config with these torque limits, its funnel adapted to them (``funnel.adapt_to_limits``, issue 15)."""
+    return dataclasses.replace(_simulation(config, torque_limits=limits), adapt_to_limits=True)
+
+
 def _scaled(d: DisturbanceConfig, factor: float) -> DisturbanceConfig:
     torque = None if d.torque is None else tuple(factor * x for x in d.torque)
     return dataclasses.replace(d, torque=torque, force=tuple(factor * x for x in d.force))
@@ -152,7 +157,7 @@ def faults(scenario: RobustnessScenario, seed: int = DEFAULT_SEED) -> tuple[Faul
             )
         )
     for key, label, limits in scenario.torque_limits:
-        out.append(Fault("saturation", key, label, functools.partial(_simulation, torque_limits=limits)))
+        out.append(Fault("saturation", key, label, functools.partial(_saturated, limits=limits)))
     for period in PERIODS:
         out.append(
             Fault(

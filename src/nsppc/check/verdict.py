@@ -1,6 +1,7 @@
 """``nsppc check``'s verdict: the predicted demand against the actuators' limits, and a funnel that fits them.
 
-The demand is :mod:`nsppc.check.demand`'s; ``funnel.adapt_to_limits`` slows the funnel until it fits.
+The demand is :mod:`nsppc.check.demand`'s; ``funnel.adapt_to_limits`` slows the funnel until it fits, and PPC's
+convergence inside it (``k1``) with it.
 
 Every part of the funnel's demand scales with its decay ``a`` (``ρ̇ ∝ a``, ``ρ̈ ∝ a²``, the restart's catch-up
 ``ρ̇0² / (2 g0) ∝ a²``), while a wider start ρ0 raises ``ρ̇`` and ``ρ̈`` with it: the decay is the one lever of the
@@ -73,7 +74,8 @@ class CheckReport:
         fits: Whether every joint fits.
         verdict: One line: fits, or the worst joint, the time and what to change.
         demand: The prediction behind it.
-        adapted: ``funnel_adapted``: the adapted values (``decay`` and ``decay_configured`` [1/s]), or ``None``.
+        adapted: ``funnel_adapted``: the adapted values (``decay`` and ``decay_configured`` [1/s]; for PPC, ``k1``
+            and ``k1_configured`` [1/s] when ``k1`` was lowered), or ``None``.
     """
 
     config: ExperimentConfig
@@ -215,16 +217,39 @@ def check_config(config: ExperimentConfig, scenario: Any = None) -> CheckReport:
         adapted = {"decay": fitted, "decay_configured": config.funnel.decay}
         spec = dataclasses.replace(spec, decay=fitted)
         config = dataclasses.replace(config, funnel=dataclasses.replace(config.funnel, decay=fitted))
+        config = _convergence_within(config, fitted, adapted)
         demand = predict(path, spec)
         rows = judge(demand, _joint_names(robot), torque, rate)
         fits = all(row.fits for row in rows)
     verdict = _verdict(rows, demand, fitted, config.reference.profile)
     if adapted is not None:
-        verdict += f" (funnel.adapt_to_limits: decay {adapted['decay_configured']:g} -> {adapted['decay']:.3g} 1/s)"
+        k1 = f", PPC's k1 {adapted['k1_configured']:g} -> {adapted['k1']:.3g} 1/s" if "k1" in adapted else ""
+        verdict += f" (funnel.adapt_to_limits: decay {adapted['decay_configured']:g} -> {adapted['decay']:.3g} 1/s{k1})"
     elif config.adapt_to_limits and not fits:
         verdict += " (funnel.adapt_to_limits: no slower funnel fits; run with the configured one)"
     config = dataclasses.replace(config, adapt_to_limits=False, funnel_adapted=adapted)
     return CheckReport(config, rows, fits, verdict, demand, adapted)
+
+
+def _convergence_within(config: ExperimentConfig, decay: float, adapted: dict[str, float]) -> ExperimentConfig:
+    """``config`` with PPC's ``k1`` lowered to at most ``decay / L̇(0)`` (recorded in ``adapted``), if it has one.
+
+    The check sizes the funnel's rate to the actuators; PPC's ``−k1 ρ ξ`` in ``ė_d`` (eq. 28) adds a convergence rate
+    ``k1 L̇(0)`` inside the funnel (22.5 1/s by default) on top of it, which no funnel bounds (``docs/check.md``).
+    Capped, the law converges inside the funnel no faster than the adapted funnel itself. ``L̇(0) = (1 + δ)/δ``.
+    """
+    params = config.controller.params
+    if not hasattr(params, "k1"):
+        return config
+    delta = config.funnel.delta
+    cap = decay * delta / (1.0 + delta)
+    if params.k1 <= cap:
+        return config
+    unit = 10.0 ** (math.floor(math.log10(cap)) - 2)
+    k1 = math.floor(cap / unit) * unit  # rounded down to 3 digits, as the decay
+    adapted.update(k1=k1, k1_configured=float(params.k1))
+    controller = dataclasses.replace(config.controller, params=dataclasses.replace(params, k1=k1))
+    return dataclasses.replace(config, controller=controller)
 
 
 def adapted_config(config: ExperimentConfig) -> ExperimentConfig:
