@@ -19,6 +19,7 @@ from nsppc.errors import NsppcError
 from nsppc.experiment import Scenario, build_scenario
 from nsppc.metrics_series import task_errors
 from nsppc.sim.simlog import SimLog
+from nsppc.viz import figure_process
 from nsppc.viz.errors import ReplayError
 from nsppc.viz.figure_process import FigureProcess
 from nsppc.viz.outputs import write_outputs
@@ -118,6 +119,24 @@ def test_an_error_in_the_figure_process_is_raised_in_the_parent(scenario: Scenar
         write_outputs(scenario, tmp_path, log, bad_errors, plots=True, html=False, figures=figures)
     assert (tmp_path / "log.npz").exists()  # the log is saved all the same
     assert children() == before
+
+
+def test_an_exception_that_does_not_pickle_still_reaches_the_parent(
+    scenario: Scenario, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    class LocalError(Exception):  # defined in a function: pickle cannot find it by name
+        pass
+
+    def failing(*args: object) -> list[Path]:
+        raise LocalError("the figure broke")
+
+    monkeypatch.setattr(figure_process, "draw_figures", failing)  # the fork inherits it
+    figures = FigureProcess.start(scenario)
+    assert figures is not None
+    log = hand_log(scenario, 50)
+    figures.draw(tmp_path, log, task_errors(scenario.robot, scenario.plan, log), "t")
+    with pytest.raises(NsppcError, match="drawing the figures failed: LocalError: the figure broke"):
+        figures.result()
 
 
 def test_a_figure_process_that_dies_is_one_clear_error(scenario: Scenario, tmp_path: Path) -> None:

@@ -110,7 +110,10 @@ def _serve(scenario: Scenario, conn: Connection, parent_end: Connection) -> None
     try:
         paths = draw_figures(scenario, out_dir, log, errors, title)
     except BaseException as error:  # sent to the parent, which raises it there
-        conn.send(("error", error))
+        try:
+            conn.send(("error", error))
+        except Exception:  # an exception that does not pickle: its type and message, which always do
+            conn.send(("error", NsppcError(f"drawing the figures failed: {type(error).__name__}: {error}")))
         return
     conn.send(("done", (paths, time.perf_counter() - start)))
 
