@@ -122,6 +122,18 @@ def test_adapt_to_limits_slows_the_funnel_until_the_prediction_fits_and_records_
     assert run_scenario(build_scenario(fast)).metrics.funnel_violations > 0
 
 
+def test_adapt_to_limits_caps_k1_also_when_the_funnel_fits_as_configured() -> None:
+    # 400 N m: the funnel's predicted demand fits, but PPC's k1 = 10 asks for more than the check bounds (the run
+    # lost the arm: 23 998 steps outside, measured); the cap applies, the decay stays
+    report = check_config(parsed(step_config(simulation__torque_limits=[400, 400, 400], funnel__adapt_to_limits=True)))
+    assert report.fits and report.adapted is not None
+    assert report.adapted["decay"] == report.adapted["decay_configured"] == 2.0
+    assert report.adapted["k1_configured"] == 10.0 and report.adapted["k1"] <= 2.0 * 0.8 / 1.8
+    assert "decay" not in report.verdict.split("adapt_to_limits:")[1] and "k1 10 -> 0.888" in report.verdict
+    free = check_config(parsed(step_config(funnel__adapt_to_limits=True)))  # no limits: nothing to adapt
+    assert free.adapted is None and free.config.controller.params.k1 == 10.0
+
+
 def test_the_realistic_panda_fits_its_actuators_as_its_run_shows() -> None:
     # its run (configs/panda_realistic.yaml) needs no clipping by the simulator: at most 0.31 of the torque limits
     # and 1000 N m/s; a 20 N push that switches on at a hold's start is not a rate the actuators must produce

@@ -73,21 +73,34 @@ def test_bad_values_are_named(args: tuple[float, float, float, float], needle: s
 
 
 def filter_run(
-    planar: Robot, sigma: tuple[float, float], push: float = 15.0, steps: int = 3000
+    planar: Robot,
+    sigma: tuple[float, float],
+    push: float = 15.0,
+    steps: int = 3000,
+    told: tuple[float, float] | None = None,
+    delay: int = 0,
+    told_delay: int | None = None,
 ) -> np.ndarray:
     """The planar arm swinging under a torque the filter knows plus ``push`` [N m] on joint 2 it does not know,
-    measured with seeded noise ``sigma``: the estimation errors of (q, v), one row per step."""
+    measured ``delay`` periods late with seeded noise ``sigma`` (the filter is told ``told``, by default ``sigma``
+    with zeros raised to 1e-9, and ``told_delay``, by default ``delay``): the errors of the estimate against the
+    present state (q, v), one row per step."""
     plant = Simulator(planar, DT, 2.5e-4, "rk4", [JointTorque([0.0, -push, 0.0])])  # τ_d: τ_ext = +push
-    state_filter = StateFilter(planar, DT, (max(sigma[0], 1e-9), max(sigma[1], 1e-9)), DEFAULT_BANDWIDTH_HZ)
+    noise = told or (max(sigma[0], 1e-9), max(sigma[1], 1e-9))
+    state_filter = StateFilter(planar, DT, noise, DEFAULT_BANDWIDTH_HZ, delay if told_delay is None else told_delay)
     rng = np.random.default_rng(0)
     q, v = np.array([0.5, 1.3, 1.3]), np.zeros(3)
-    state_filter.reset(q, v)
+    state_filter.reset(q + sigma[0] * rng.standard_normal(3), v)  # the first sample is noisy too
+    past = [(q, v)] * delay
     errors = []
     for k in range(steps):
         tau = planar.dynamics_terms(q, np.zeros(3))[2] + 5.0 * np.sin(2.0 * np.pi * 0.5 * k * DT) * np.ones(3)
         state_filter.applied(tau)
         q, v = plant.step(q, v, tau, k * DT)
-        q_hat, v_hat = state_filter.update(q + sigma[0] * rng.standard_normal(3), v + sigma[1] * rng.standard_normal(3))
+        past.append((q, v))
+        q_seen, v_seen = past.pop(0)
+        noise_q, noise_v = sigma[0] * rng.standard_normal(3), sigma[1] * rng.standard_normal(3)
+        q_hat, v_hat = state_filter.update(q_seen + noise_q, v_seen + noise_v)
         errors.append(np.concatenate([q_hat - q, v_hat - v]))
     return np.array(errors)
 
@@ -100,6 +113,22 @@ def test_the_estimate_is_better_than_the_measurement_and_learns_an_unmodelled_to
     assert rms_q < 0.3 * sigma[0] and rms_v < 0.3 * sigma[1], (rms_q, rms_v)
     # unbiased under the push: the mean error is a small fraction of the noise
     assert np.all(np.abs(settled[:, :3].mean(axis=0)) < 0.1 * sigma[0]), settled[:, :3].mean(axis=0)
+
+
+def test_a_noiseless_velocity_still_lets_the_position_correct_the_estimate(planar: Robot) -> None:
+    """σ_v = 0 is told as 2π f_d σ_q (nsppc.hardware.filter_noise): the first sample's error is corrected."""
+    sigma = (1e-3, 0.0)
+    told = (sigma[0], 2.0 * np.pi * DEFAULT_BANDWIDTH_HZ * sigma[0])
+    late = np.abs(filter_run(planar, sigma, told=told)[2500:, :3]).mean()
+    stuck = np.abs(filter_run(planar, sigma, told=(sigma[0], 1e-9))[2500:, :3]).mean()  # v trusted to rounding
+    assert late < 0.2 * sigma[0] < stuck, (late, stuck)
+
+
+def test_a_delayed_measurement_is_predicted_to_the_present(planar: Robot) -> None:
+    """Exact but two periods late: told the delay, the estimate is of the present state; not told, it lags."""
+    told = filter_run(planar, (0.0, 0.0), push=0.0, steps=500, delay=2)
+    untold = filter_run(planar, (0.0, 0.0), push=0.0, steps=500, delay=2, told_delay=0)
+    assert np.abs(told).max() < 0.01 * np.abs(untold).max(), (np.abs(told).max(), np.abs(untold).max())
 
 
 def test_when_the_model_is_right_the_prediction_is_the_state(planar: Robot) -> None:
@@ -131,7 +160,19 @@ class Recording:
 
 
 def test_filtered_feeds_the_estimate_and_integrates_the_clipped_torque(planar: Robot) -> None:
-    inner = Recording(np.array([500.0, -500.0, 1.0]))
+    q0 = np.array([0.5, 1.3, 1.3])
+    hold = Recording(planar.dynamics_terms(q0, np.zeros(3))[2])  # gravity: the model predicts no motion
+    filtered = Filtered(hold, StateFilter(planar, DT, (1e-4, 1e-3), 2.0))
+    filtered.reset(0.0, q0, np.zeros(3))
+    for k in range(2):
+        command = filtered.compute(k * DT, q0 + 1e-4, np.zeros(3))
+        np.testing.assert_array_equal(command.tau, hold.tau)  # the command itself is the controller's
+    assert filtered.name == "recording" and filtered.warnings == ["a warning"]
+    np.testing.assert_array_equal(hold.seen[0][0], q0)  # reset with the measurement
+    np.testing.assert_array_equal(hold.seen[1][0], q0)  # step 0 measures the reset's instant again: no update
+    gain = filtered.state_filter.gain[0, 0]  # then the estimate moves K_qq of the way to the sample
+    np.testing.assert_allclose(hold.seen[2][0] - q0, gain * 1e-4, rtol=1e-3)
+
     told: list[np.ndarray] = []
 
     class Spy(StateFilter):
@@ -139,28 +180,15 @@ def test_filtered_feeds_the_estimate_and_integrates_the_clipped_torque(planar: R
             told.append(np.array(tau))
             super().applied(tau)
 
-    spy = Spy(planar, DT, (1e-4, 1e-3), 2.0)
-    filtered = Filtered(
-        inner, spy, torque_limits=np.array([300.0, 300.0, 300.0]), rate_limits=np.array([1e5, 1e5, 1e5])
-    )
-    q0 = np.array([0.5, 1.3, 1.3])
-    filtered.reset(0.0, q0, np.zeros(3))
-    np.testing.assert_array_equal(inner.seen[0][0], q0)
-    for k in range(3):
-        command = filtered.compute(k * DT, q0 + 1e-4, np.zeros(3))
-        np.testing.assert_array_equal(command.tau, inner.tau)  # the command itself is the controller's
-    assert not np.array_equal(inner.seen[1][0], q0 + 1e-4)  # the controller sees the estimate, not the sample
-    np.testing.assert_array_equal(told[0], [300.0, -300.0, 1.0])  # torque limits (no previous torque yet)
-    np.testing.assert_array_equal(told[0], told[2])
-    assert filtered.name == "recording" and filtered.warnings == ["a warning"]
     stepping = Recording(np.array([500.0, -500.0, 1.0]))
-    rated = Filtered(stepping, Spy(planar, DT, (1e-4, 1e-3), 2.0), None, np.full(3, 1000.0))
-    told.clear()
-    rated.reset(0.0, q0, np.zeros(3))
-    rated.compute(0.0, q0, np.zeros(3))
-    stepping.tau = np.zeros(3)  # a step of 500 N m in one period
-    rated.compute(DT, q0, np.zeros(3))
-    np.testing.assert_allclose(told[1], [499.0, -499.0, 0.0])  # within 1000 N m/s · 1 ms of the previous
+    limits, rates = np.full(3, 300.0), np.full(3, 1000.0)
+    clipped = Filtered(stepping, Spy(planar, DT, (1e-4, 1e-3), 2.0), torque_limits=limits, rate_limits=rates)
+    clipped.reset(0.0, q0, np.zeros(3))
+    clipped.compute(0.0, q0, np.zeros(3))
+    stepping.tau = np.zeros(3)  # a step of 300 N m in one period
+    clipped.compute(DT, q0, np.zeros(3))
+    np.testing.assert_array_equal(told[0], [300.0, -300.0, 1.0])  # torque limits (no previous torque yet)
+    np.testing.assert_allclose(told[1], [299.0, -299.0, 0.0])  # within 1000 N m/s · 1 ms of the previous
 
 
 def planar_config(simulation: dict[str, Any]) -> dict[str, Any]:
@@ -183,7 +211,7 @@ def test_state_filter_key(tmp_path: Path) -> None:
     assert parse_config(explicit, tmp_path, "x").simulation.state_filter_hz == 4.0
     for bad, needle in (
         ("on", "expected 'auto', 'none'"),
-        ({"bandwidth": 2}, "bandwidth"),
+        ({"bandwidth": 2}, "unknown key"),
         ({}, "bandwidth_hz: required"),
         ({"bandwidth_hz": -1.0}, "simulation.state_filter.bandwidth_hz: must be > 0"),
     ):
@@ -211,3 +239,22 @@ def test_with_the_filter_noise_no_longer_drives_the_error_out_of_the_funnel(tmp_
     assert result.metrics.funnel_violations == 0 and not result.metrics.diverged
     assert np.abs(result.log.tau_cmd).max() < 0.2 * np.abs(raw.log.tau_cmd).max()
     assert json.loads((tmp_path / "metrics.json").read_text())["state_filter_hz"] == DEFAULT_BANDWIDTH_HZ
+
+
+def test_the_filter_is_told_the_noise_the_delay_and_the_limits(tmp_path: Path) -> None:
+    from nsppc.config import load_config
+    from nsppc.hardware import NOISE_FLOOR, filter_noise
+
+    realistic = load_config(ROOT / "configs" / "panda_realistic.yaml")  # velocity estimated, delay 1, URDF limits
+    scenario = build_scenario(realistic)
+    assert isinstance(scenario.controller, Filtered)
+    state_filter = scenario.controller.state_filter
+    assert filter_noise(realistic) == (1e-4, float("inf")) and not state_filter.measures_velocity
+    assert state_filter.delay == 1 and state_filter.dt == realistic.simulation.dt
+    np.testing.assert_array_equal(scenario.controller._limits, scenario.robot.effort_limits)
+    np.testing.assert_array_equal(scenario.controller._rates, np.full(7, 1000.0 * realistic.simulation.dt))
+    quiet_v = parse_config(planar_config({"measurement_noise": [1e-3, 0.0]}), tmp_path, "x")
+    assert filter_noise(quiet_v) == (1e-3, 2.0 * np.pi * DEFAULT_BANDWIDTH_HZ * 1e-3)
+    quiet_q = parse_config(planar_config({"measurement_noise": [0.0, 1e-3]}), tmp_path, "x")
+    assert filter_noise(quiet_q) == (NOISE_FLOOR, 1e-3)
+    assert not isinstance(build_scenario(parse_config(planar_config({}), tmp_path, "x")).controller, Filtered)

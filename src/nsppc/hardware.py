@@ -10,23 +10,38 @@ controller, told the sensors' noise (``measurement_noise``).
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 import numpy as np
 
 from nsppc.config import ExperimentConfig
 from nsppc.control.protocol import Controller
-from nsppc.control.state_filter import Filtered, StateFilter
+from nsppc.control.state_filter import DEFAULT_BANDWIDTH_HZ, Filtered, StateFilter
 from nsppc.errors import ConfigError
 from nsppc.model.robot import Robot
 
-__all__ = ["NOISE_FLOOR", "hardware_params", "rate_limits", "with_state_filter"]
+FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
-#: The noise the state filter assumes for a measurement configured without any [rad, rad/s]: a Kalman gain needs a
-#: positive variance. The filter's dynamics depend on its bandwidth and on the ratio ``σ_v / σ_q`` only, so a
-#: noiseless velocity beside a noisy q is trusted to rounding, and with both noiseless the filter follows q at its
-#: bandwidth, as with equal noise on both.
+__all__ = ["NOISE_FLOOR", "filter_noise", "hardware_params", "rate_limits", "torque_limits", "with_state_filter"]
+
+#: The noise the state filter assumes on a configuration measured without any [rad]: a Kalman gain needs a positive
+#: variance (the filter's dynamics depend only on its bandwidth and on ``σ_v / σ_q``, see :func:`filter_noise`).
 NOISE_FLOOR = 1e-9
+
+
+def torque_limits(config: ExperimentConfig, robot: Robot) -> FloatArray | None:
+    """``simulation.torque_limits`` as one limit per joint [N m] (the URDF's effort limits for ``urdf``), or ``None``.
+
+    Raises:
+        ConfigError: A list of limits whose length is not ``robot.nv``.
+    """
+    limits = config.simulation.torque_limits
+    if limits is None:
+        return None
+    if isinstance(limits, tuple) and len(limits) != robot.nv:
+        raise ConfigError(f"simulation.torque_limits: expected {robot.nv} values, got {len(limits)}")
+    return np.array(robot.effort_limits if limits == "urdf" else limits, dtype=float)
 
 
 def rate_limits(config: ExperimentConfig, nv: int) -> tuple[float, ...] | None:
@@ -66,39 +81,56 @@ def hardware_params(config: ExperimentConfig, robot: Robot, params: Any) -> Any:
     sc = config.simulation
     if "control_period" in names and params.control_period is None:  # PPC's sample-time check and barrier cap
         params = dataclasses.replace(params, control_period=sc.dt)
-    actuator_limits = sc.torque_limits
-    if isinstance(actuator_limits, tuple) and len(actuator_limits) != robot.nv:
-        raise ConfigError(f"simulation.torque_limits: expected {robot.nv} values, got {len(actuator_limits)}")
-    if "torque_limits" in names and params.torque_limits is None and actuator_limits is not None:  # anti-windup
-        values = robot.effort_limits if actuator_limits == "urdf" else np.asarray(actuator_limits, dtype=float)
-        params = dataclasses.replace(params, torque_limits=tuple(float(x) for x in values))
+    limits = torque_limits(config, robot)
+    if "torque_limits" in names and params.torque_limits is None and limits is not None:  # anti-windup
+        params = dataclasses.replace(params, torque_limits=tuple(float(x) for x in limits))
     rates = rate_limits(config, robot.nv)
     if "torque_rate_limit" in names and params.torque_rate_limit is None and rates is not None:
         params = dataclasses.replace(params, torque_rate_limit=rates)
     return params
 
 
+def filter_noise(config: ExperimentConfig) -> tuple[float, float]:
+    """The noise ``(σ_q, σ_v)`` [rad, rad/s] the state filter is told: ``simulation.measurement_noise``, made usable.
+
+    * With a ``velocity_estimate`` the velocity the controller is given is not a measurement: ``σ_v = inf`` (the
+      filter uses ``q`` alone, and its own velocity replaces the estimator's).
+    * A noiseless configuration gets :data:`NOISE_FLOOR`.
+    * A noiseless velocity gets ``σ_v = 2π f_d σ_q``: a velocity trusted far more than that would leave the position
+      measurement almost unused (with ``σ_v / σ_q → 0`` the position's pole goes to 0, so an offset the velocity
+      does not show, such as a joint stopped at its limit, would never be corrected); at this ratio the position
+      is still followed at about the bandwidth.
+    """
+    sc = config.simulation
+    sigma_q = max(sc.measurement_noise[0], NOISE_FLOOR)
+    if sc.velocity_cutoff_hz is not None:
+        return sigma_q, math.inf
+    bandwidth = sc.state_filter_hz or DEFAULT_BANDWIDTH_HZ
+    sigma_v = sc.measurement_noise[1] if sc.measurement_noise[1] > 0 else 2.0 * math.pi * bandwidth * sigma_q
+    return sigma_q, sigma_v
+
+
 def with_state_filter(config: ExperimentConfig, robot: Robot, controller: Controller) -> Controller:
     """``controller`` fed through the state filter of ``simulation.state_filter`` (unchanged without one).
 
-    The filter is told the measurement's noise ``(σ_q, σ_v)`` (a zero raised to :data:`NOISE_FLOOR`); with a
-    ``velocity_estimate`` the velocity the controller is given is not a measurement, so the filter uses ``q``
-    alone (``σ_v = inf``), and its own velocity replaces the estimator's. It is told the actuators' limits, so that
+    The filter is told the measurement's noise (:func:`filter_noise`) and delay, and the actuators' limits, so that
     its model integrates the torque the actuators apply.
+
+    Args:
+        config: The experiment.
+        robot: The controller's robot.
+        controller: The controller.
+
+    Returns:
+        A :class:`~nsppc.control.state_filter.Filtered` controller, or ``controller`` itself without a filter.
 
     Raises:
         ConfigError: ``torque_limits`` or ``torque_rate_limit`` lists a number of limits other than ``robot.nv``.
     """
     sc = config.simulation
-    if sc.state_filter_hz is None:
+    bandwidth = sc.state_filter_hz
+    if bandwidth is None:
         return controller
-    sigma_q, sigma_v = (max(x, NOISE_FLOOR) for x in sc.measurement_noise)
-    if sc.velocity_cutoff_hz is not None:
-        sigma_v = float("inf")
-    limits = sc.torque_limits
-    if isinstance(limits, tuple) and len(limits) != robot.nv:
-        raise ConfigError(f"simulation.torque_limits: expected {robot.nv} values, got {len(limits)}")
-    torque = None if limits is None else robot.effort_limits if limits == "urdf" else np.asarray(limits, dtype=float)
+    state_filter = StateFilter(robot, sc.dt, filter_noise(config), bandwidth, sc.measurement_delay)
     rates = rate_limits(config, robot.nv)
-    state_filter = StateFilter(robot, sc.dt, (sigma_q, sigma_v), sc.state_filter_hz)
-    return Filtered(controller, state_filter, torque, None if rates is None else np.asarray(rates))
+    return Filtered(controller, state_filter, torque_limits(config, robot), None if rates is None else np.array(rates))

@@ -213,18 +213,27 @@ def check_config(config: ExperimentConfig, scenario: Any = None) -> CheckReport:
     fits = all(row.fits for row in rows)
     fitted = None if fits else fit_decay(path, spec, torque, rate)
     adapted = None
-    if config.adapt_to_limits and not fits and fitted is not None:
-        adapted = {"decay": fitted, "decay_configured": config.funnel.decay}
-        spec = dataclasses.replace(spec, decay=fitted)
-        config = dataclasses.replace(config, funnel=dataclasses.replace(config.funnel, decay=fitted))
-        config = _convergence_within(config, fitted, adapted)
-        demand = predict(path, spec)
-        rows = judge(demand, _joint_names(robot), torque, rate)
-        fits = all(row.fits for row in rows)
+    limited = bool(np.any(np.isfinite(torque)) or np.any(np.isfinite(rate)))
+    decay = spec.decay if fits else fitted
+    if config.adapt_to_limits and limited and decay is not None:
+        adapted = {"decay": decay, "decay_configured": config.funnel.decay}
+        if decay != spec.decay:
+            spec = dataclasses.replace(spec, decay=decay)
+            config = dataclasses.replace(config, funnel=dataclasses.replace(config.funnel, decay=decay))
+            demand = predict(path, spec)
+            rows = judge(demand, _joint_names(robot), torque, rate)
+            fits = all(row.fits for row in rows)
+        config = _convergence_within(config, decay, adapted)  # also when the funnel fits as configured
+        if decay == adapted["decay_configured"] and "k1" not in adapted:
+            adapted = None  # nothing to adapt
     verdict = _verdict(rows, demand, fitted, config.reference.profile)
     if adapted is not None:
-        k1 = f", PPC's k1 {adapted['k1_configured']:g} -> {adapted['k1']:.3g} 1/s" if "k1" in adapted else ""
-        verdict += f" (funnel.adapt_to_limits: decay {adapted['decay_configured']:g} -> {adapted['decay']:.3g} 1/s{k1})"
+        changes = []
+        if adapted["decay"] != adapted["decay_configured"]:
+            changes.append(f"decay {adapted['decay_configured']:g} -> {adapted['decay']:.3g} 1/s")
+        if "k1" in adapted:
+            changes.append(f"PPC's k1 {adapted['k1_configured']:g} -> {adapted['k1']:.3g} 1/s")
+        verdict += f" (funnel.adapt_to_limits: {', '.join(changes)})"
     elif config.adapt_to_limits and not fits:
         verdict += " (funnel.adapt_to_limits: no slower funnel fits; run with the configured one)"
     config = dataclasses.replace(config, adapt_to_limits=False, funnel_adapted=adapted)
@@ -235,8 +244,9 @@ def _convergence_within(config: ExperimentConfig, decay: float, adapted: dict[st
     """``config`` with PPC's ``k1`` lowered to at most ``decay / L̇(0)`` (recorded in ``adapted``), if it has one.
 
     The check sizes the funnel's rate to the actuators; PPC's ``−k1 ρ ξ`` in ``ė_d`` (eq. 28) adds a convergence rate
-    ``k1 L̇(0)`` inside the funnel (22.5 1/s by default) on top of it, which no funnel bounds (``docs/check.md``).
-    Capped, the law converges inside the funnel no faster than the adapted funnel itself. ``L̇(0) = (1 + δ)/δ``.
+    ``k1 L̇(0)`` inside the funnel (22.5 1/s by default) on top of it, which the check does not bound
+    (``docs/check.md``), so the cap applies whenever there are limits, also when the funnel fits as configured.
+    Capped, the law converges inside the funnel no faster than the funnel itself. ``L̇(0) = (1 + δ)/δ``.
     """
     params = config.controller.params
     if not hasattr(params, "k1"):

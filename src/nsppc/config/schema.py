@@ -158,6 +158,18 @@ class SimulationConfig:
     velocity_cutoff_hz: float | None = None
     state_filter: str | float = "auto"
 
+    def __post_init__(self) -> None:
+        value = self.state_filter
+        if isinstance(value, str):
+            bad = value not in ("auto", "none")
+        else:
+            number = isinstance(value, int | float) and not isinstance(value, bool)
+            bad = not (number and math.isfinite(value) and value > 0)
+        if bad:
+            raise ConfigError(
+                f"simulation.state_filter: expected 'auto', 'none' or a bandwidth > 0 [Hz], got {value!r}"
+            )
+
     @property
     def state_filter_hz(self) -> float | None:
         """The state filter's bandwidth [Hz], or ``None`` for none.
@@ -237,7 +249,8 @@ class ExperimentConfig:
         adapt_to_limits: ``funnel.adapt_to_limits``: slow the funnel's decay until the torques predicted by
             :mod:`nsppc.check` fit ``simulation.torque_limits`` (and ``torque_rate_limit``) before the run.
         funnel_adapted: Set by :func:`nsppc.check.check_config` on the configuration it runs when it adapted the
-            funnel: ``decay`` and ``decay_configured`` [1/s] (``metrics.json``'s ``funnel_adapted``); else ``None``.
+            funnel: ``decay`` and ``decay_configured`` [1/s], and for PPC ``k1`` and ``k1_configured`` [1/s] when it
+            lowered ``k1`` (``metrics.json``'s ``funnel_adapted``); else ``None``.
         reference: The reference section.
         disturbances: The disturbances.
         obstacles: Fixed obstacles the arm's body can touch (``simulation.engine: mujoco`` only).

@@ -8,16 +8,18 @@ with it and correcting with the measurement is a Kalman filter; what it must sti
 only what the model misses, which moves far more slowly than the noise.
 
 Per joint ``i`` the filter keeps ``x_i = (q_i, v_i, d_i)`` with ``d_i`` [rad/s²] the acceleration the model
-misses (a disturbance, a mass error), modelled as a random walk driven by white jerk (the constant-acceleration
-model of tracking). Over one period ``dt``, with the model's acceleration ``a = M(q̂)⁻¹(τ − C(q̂, v̂) v̂ − g(q̂))``
-held constant (the torque is held too):
+misses (a disturbance, a mass error), a random walk driven by white jerk (the constant-acceleration model of
+tracking). Over one period ``dt``, with the model's acceleration ``a = M(q̂)⁻¹(τ − C(q̂, v̂) v̂ − g(q̂))`` held
+constant (the torque is held too):
 
-    q⁺ = q + v dt + ½ (a + d) dt²,   v⁺ = v + (a + d) dt,   d⁺ = d + w,   E[w wᵀ] ∝ jerk intensity,
+    x⁺ = A x + B a + w,   A = [[1, dt, ½dt²], [0, 1, dt], [0, 0, 1]],   B = [½dt², dt, 0]ᵀ,   w ~ N(0, Q),
 
-and the measurement is ``(q, v)`` with noise ``(σ_q, σ_v)`` (``σ_v = inf``: the velocity is not measured, only
-``q``). The joints are coupled only through ``a``, which uses the estimate, so each joint has the same 3 × 2
-steady-state Kalman gain, computed once from the discrete Riccati equation. The configuration is updated on its
-manifold (:meth:`~nsppc.model.robot.Robot.integrate`, :meth:`~nsppc.model.robot.Robot.difference`).
+with ``Q`` the white-jerk process noise of intensity ``s`` (it reaches ``q``, ``v`` and ``d``), and the measurement
+is ``(q, v)`` with noise ``(σ_q, σ_v)`` (``σ_v = inf``: the velocity is not measured, only ``q``). Each joint gets
+the same 3 × 2 steady-state Kalman gain, computed once from the discrete Riccati equation; this treats ``a`` as a
+known input and leaves out how it depends on the estimate (gravity's stiffness, the Coriolis terms), an
+approximation that the measurement corrects. The configuration is updated on its manifold
+(:meth:`~nsppc.model.robot.Robot.integrate`, :meth:`~nsppc.model.robot.Robot.difference`).
 
 The jerk intensity is given as a bandwidth ``f_d`` [Hz]: ``s = (2π f_d)⁶ σ_q² dt``, the intensity at which a
 filter of ``q`` alone would follow ``q`` with its three poles at about ``2π f_d`` (for the triple integrator the
@@ -25,23 +27,31 @@ steady-state Kalman filter's poles have magnitude ``(s / (σ_q² dt))^(1/6)``: a
 16 rad/s, computed). Measuring ``v`` as well moves them (at 2 Hz with ``σ_v / σ_q = 10`` 1/s, all three have real
 parts of about 9 rad/s). The gain depends only on the bandwidth, ``dt`` and ``σ_v / σ_q``. A higher bandwidth
 follows an unmodelled push sooner and passes more noise.
+
+**Delay.** A measurement ``D`` periods old is the state of ``D`` periods ago: the filter corrects its estimate of
+that state, then predicts it forward through the ``D`` torques applied since, and hands the controller that
+prediction of the present state.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections import deque
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.linalg
 
 from nsppc.control.protocol import Command, Controller
 from nsppc.errors import ControllerError
 
+if TYPE_CHECKING:
+    from nsppc.model.robot import Robot
+
 __all__ = ["DEFAULT_BANDWIDTH_HZ", "Filtered", "StateFilter", "kalman_gain"]
 
-#: The default bandwidth [Hz]: on the paper's planar arm under noise it was the highest that kept the peak torque
-#: within twice the noiseless run's (``docs/derivation.md`` §11.1); 1 Hz lagged behind the disturbances.
+#: The default bandwidth [Hz]. Of 1, 2, 5 and 10 Hz on the paper's planar arm under noise (``docs/derivation.md``
+#: §11.1), the highest that kept the peak torque within twice the noiseless run's (seed 0); 1 Hz lagged behind the
+#: disturbances.
 DEFAULT_BANDWIDTH_HZ = 2.0
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
@@ -49,6 +59,10 @@ FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
 def kalman_gain(dt: float, sigma_q: float, sigma_v: float, bandwidth_hz: float) -> FloatArray:
     """The steady-state Kalman gain ``K`` (3 × 2) of one joint's ``(q, v, d)`` filter (module docstring).
+
+    The gain depends on the noise only through ``σ_v / σ_q`` (``Q`` and ``R`` both scale with ``σ_q²``), so the
+    Riccati equation is solved with ``σ_q = 1`` and in the states ``(q, v dt, d dt²)``, which have the same units:
+    both keep the solver accurate at any noise level.
 
     Args:
         dt: Sampling period [s] (> 0).
@@ -62,90 +76,120 @@ def kalman_gain(dt: float, sigma_q: float, sigma_v: float, bandwidth_hz: float) 
     Raises:
         ControllerError: A value out of range.
     """
+    import scipy.linalg  # here: the config and the command line import this module, and scipy takes 0.4 s
+
     for name, value in (("dt", dt), ("sigma_q", sigma_q), ("bandwidth_hz", bandwidth_hz)):
         if not (math.isfinite(value) and value > 0):
             raise ControllerError(f"state filter: {name} must be a finite number > 0, got {value!r}")
     if not sigma_v > 0:
         raise ControllerError(f"state filter: sigma_v must be > 0 [rad/s] (inf: not measured), got {sigma_v!r}")
-    A = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])  # (q, v, d) over one period
-    s = (2.0 * math.pi * bandwidth_hz) ** 6 * sigma_q**2 * dt  # white-jerk intensity [rad²/s⁵]
-    Q = s * np.array(  # the discretised white-jerk process noise
-        [[dt**5 / 20, dt**4 / 8, dt**3 / 6], [dt**4 / 8, dt**3 / 3, dt**2 / 2], [dt**3 / 6, dt**2 / 2, dt]]
-    )
+    # In the scaled states (q, v dt, d dt²) one period is A = [[1, 1, ½], [0, 1, 1], [0, 0, 1]], and the white-jerk
+    # noise of intensity s = (2π f_d)⁶ dt (σ_q = 1) is s dt⁵ times the matrix below.
+    A = np.array([[1.0, 1.0, 0.5], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]])
+    s = (2.0 * math.pi * bandwidth_hz) ** 6 * dt
+    Q = s * dt**5 * np.array([[1 / 20, 1 / 8, 1 / 6], [1 / 8, 1 / 3, 1 / 2], [1 / 6, 1 / 2, 1.0]])
     measured_v = math.isfinite(sigma_v)
+    ratio = sigma_v / sigma_q * dt  # the velocity's noise in the scaled state, relative to σ_q
     H = np.eye(3)[:2] if measured_v else np.eye(3)[:1]
-    R = np.diag([sigma_q**2, sigma_v**2]) if measured_v else np.array([[sigma_q**2]])
+    R = np.diag([1.0, ratio**2]) if measured_v else np.array([[1.0]])
     P = scipy.linalg.solve_discrete_are(A.T, H.T, Q, R)  # the prior covariance of the steady state
-    K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
-    return K if measured_v else np.hstack([K, np.zeros((3, 1))])
+    K_scaled = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
+    to_state = np.diag([1.0, 1.0 / dt, 1.0 / dt**2])  # back to (q, v, d)
+    if not measured_v:
+        return np.hstack([to_state @ K_scaled, np.zeros((3, 1))])
+    return to_state @ K_scaled @ np.diag([1.0, dt])  # the measured v enters the scaled filter as v dt
 
 
 class StateFilter:
-    """The state estimate of one run: call :meth:`update` once per control period, in order (module docstring).
+    """The state estimate of one run (module docstring).
+
+    Tell it each torque the actuators will apply (:meth:`applied`), and give it each measurement taken after one
+    (:meth:`update`), in order; a measurement with no torque applied since the previous one (the same instant,
+    as at the first step after :meth:`reset`) leaves the estimate as it is.
 
     Attributes:
         dt: Sampling period [s].
+        delay: Age of the measurements [periods].
         gain: The Kalman gain ``K`` (3 × 2), the same for every joint.
+        measures_velocity: Whether the measured velocity is used (``σ_v`` finite).
     """
 
-    def __init__(self, robot: Any, dt: float, noise: tuple[float, float], bandwidth_hz: float) -> None:
+    def __init__(
+        self, robot: Robot, dt: float, noise: tuple[float, float], bandwidth_hz: float, delay: int = 0
+    ) -> None:
         """Make a filter for ``robot``'s joints.
 
         Args:
-            robot: The controller's :class:`~nsppc.model.robot.Robot` (the filter computes its dynamics on a copy,
-                so the controller's own ``Data`` is left alone).
+            robot: The controller's robot (the filter computes its dynamics on a copy, so the controller's own
+                ``Data`` is left alone).
             dt: Sampling period [s]: the control period.
             noise: ``(σ_q, σ_v)`` of the measurement [rad, rad/s]; ``σ_v = inf`` when the velocity is not measured.
             bandwidth_hz: Sets how fast the unmodelled acceleration may change [Hz] (module docstring).
+            delay: Age of each measurement [periods] (>= 0): the state it measures is that many periods old.
 
         Raises:
             ControllerError: A value out of range.
         """
-        self.dt = float(dt)
+        if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
+            raise ControllerError(f"state filter: delay must be an integer >= 0 [periods], got {delay!r}")
+        self.dt, self.delay = float(dt), delay
         self.gain = kalman_gain(self.dt, float(noise[0]), float(noise[1]), float(bandwidth_hz))
+        self.measures_velocity = math.isfinite(float(noise[1]))
         self._robot = robot.copy()
-        nv = int(robot.nv)
         self._q: FloatArray = np.zeros(int(robot.nq))
-        self._v: FloatArray = np.zeros(nv)
-        self._d: FloatArray = np.zeros(nv)
-        self._a: FloatArray = np.zeros(nv)
+        self._v: FloatArray = np.zeros(int(robot.nv))
+        self._d: FloatArray = np.zeros(int(robot.nv))
+        self._torques: deque[FloatArray] = deque()  # applied after the state the estimate is of, oldest first
 
     def reset(self, q: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Start from a known state (the run's first measurement): no unmodelled acceleration yet.
+        """Start from a known state (the run's first measurement): no unmodelled acceleration, no torque yet.
+
+        Args:
+            q: Configuration ``(nq,)`` [rad or m].
+            v: Velocity ``(nv,)`` [rad/s or m/s].
 
         Returns:
             The estimate ``(q, v)`` (copies).
         """
         self._q, self._v = np.array(q, dtype=float), np.array(v, dtype=float)
         self._d[:] = 0.0
-        self._a[:] = 0.0
-        return self._q.copy(), self._v.copy()
-
-    def update(self, q: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Predict over the last period with the model, correct with this period's measurement.
-
-        Args:
-            q: The measured configuration ``(nq,)`` [rad or m].
-            v: The measured velocity ``(nv,)`` [rad/s or m/s] (ignored when the filter was told it is not measured).
-
-        Returns:
-            The estimate ``(q̂, v̂)`` (new arrays).
-        """
-        dt, K = self.dt, self.gain
-        acceleration = self._a + self._d  # held over the period, as the torque was
-        q_pred = self._robot.integrate(self._q, self._v * dt + 0.5 * dt * dt * acceleration)
-        v_pred = self._v + acceleration * dt
-        dq = self._robot.difference(q_pred, q)  # the innovations
-        dv = v - v_pred if K[0, 1] != 0.0 or K[1, 1] != 0.0 else np.zeros_like(v_pred)
-        self._q = self._robot.integrate(q_pred, K[0, 0] * dq + K[0, 1] * dv)
-        self._v = v_pred + K[1, 0] * dq + K[1, 1] * dv
-        self._d = self._d + K[2, 0] * dq + K[2, 1] * dv
+        self._torques.clear()
         return self._q.copy(), self._v.copy()
 
     def applied(self, tau: FloatArray) -> None:
-        """The torque applied until the next sample [N m]: the model's acceleration ``a = M⁻¹(τ − C v̂ − g)``."""
-        M, C, g = self._robot.dynamics_terms(self._q, self._v)
-        self._a = np.linalg.solve(M, np.asarray(tau, dtype=float) - C @ self._v - g)
+        """The torque the actuators apply from now until the next measurement [N m] ``(nv,)``."""
+        self._torques.append(np.array(tau, dtype=float))
+
+    def update(self, q: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Correct with a measurement, and predict the present state.
+
+        Args:
+            q: The measured configuration ``(nq,)`` [rad or m].
+            v: The measured velocity ``(nv,)`` [rad/s or m/s] (not used when :attr:`measures_velocity` is false).
+
+        Returns:
+            The estimate of the present state ``(q̂, v̂)`` (new arrays): with a delay, the corrected estimate of the
+            measured state predicted through the torques applied since.
+        """
+        if len(self._torques) > self.delay:  # the measured state is one period past the estimate's
+            q_pred, v_pred = self._predict(self._q, self._v, self._torques.popleft())
+            K = self.gain
+            dq = self._robot.difference(q_pred, q)  # the innovations
+            dv = v - v_pred if self.measures_velocity else np.zeros_like(v_pred)
+            self._q = self._robot.integrate(q_pred, K[0, 0] * dq + K[0, 1] * dv)
+            self._v = v_pred + K[1, 0] * dq + K[1, 1] * dv
+            self._d = self._d + K[2, 0] * dq + K[2, 1] * dv
+        q_now, v_now = self._q, self._v
+        for tau in self._torques:  # the delay: forward through the torques applied since the measured state
+            q_now, v_now = self._predict(q_now, v_now, tau)
+        return q_now.copy(), v_now.copy()
+
+    def _predict(self, q: FloatArray, v: FloatArray, tau: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """One period ahead under the held torque ``tau``: the model's acceleration plus the learned ``d̂``."""
+        M, C, g = self._robot.dynamics_terms(q, v)
+        acceleration = np.linalg.solve(M, tau - C @ v - g) + self._d
+        dt = self.dt
+        return self._robot.integrate(q, v * dt + 0.5 * dt * dt * acceleration), v + acceleration * dt
 
 
 class Filtered:
@@ -153,7 +197,8 @@ class Filtered:
 
     It is what one runs on a real arm with noisy encoders: each period the filter takes the measurement, the
     controller computes from the estimate, and the filter is told the torque the actuators will apply (the
-    command clipped to the actuators' torque and rate limits, as the simulator clips it).
+    command clipped to the actuators' torque and rate limits, in the order of
+    :func:`nsppc.sim.actuators.limit_kernel`).
 
     Attributes:
         name: The controller's name.
@@ -188,18 +233,34 @@ class Filtered:
         return list(getattr(self.controller, "warnings", []))
 
     def reset(self, t: float, q: FloatArray, v: FloatArray) -> None:
-        """Start the filter from this measurement and reset the controller with its estimate."""
+        """Start the filter from this measurement and reset the controller with its estimate.
+
+        Args:
+            t: Time [s].
+            q: Measured configuration ``(nq,)`` [rad or m].
+            v: Measured velocity ``(nv,)`` [rad/s or m/s].
+        """
         self._applied = None
         self.controller.reset(t, *self.state_filter.reset(q, v))
 
     def compute(self, t: float, q: FloatArray, v: FloatArray) -> Command:
-        """The controller's command computed from the filtered state."""
+        """The controller's command, computed from the filter's estimate of this measurement.
+
+        Args:
+            t: Time [s].
+            q: Measured configuration ``(nq,)`` [rad or m].
+            v: Measured velocity ``(nv,)`` [rad/s or m/s].
+
+        Returns:
+            The controller's command, unchanged (the simulator clips it as the actuators do).
+        """
         command = self.controller.compute(t, *self.state_filter.update(q, v))
         tau = np.asarray(command.tau, dtype=float)
-        if self._limits is not None:  # in the simulator's order (nsppc.sim.actuators.limit_kernel)
+        if self._limits is not None:
             tau = np.clip(tau, -self._limits, self._limits)
         if self._rates is not None and self._applied is not None:
             tau = np.clip(tau, self._applied - self._rates, self._applied + self._rates)
         self._applied = tau
         self.state_filter.applied(tau)
         return command
+

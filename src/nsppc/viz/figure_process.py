@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import multiprocessing
+import pickle
 import signal
 import sys
 import threading
@@ -110,10 +111,11 @@ def _serve(scenario: Scenario, conn: Connection, parent_end: Connection) -> None
     try:
         paths = draw_figures(scenario, out_dir, log, errors, title)
     except BaseException as error:  # sent to the parent, which raises it there
-        try:
-            conn.send(("error", error))
-        except Exception:  # an exception that does not pickle: its type and message, which always do
-            conn.send(("error", NsppcError(f"drawing the figures failed: {type(error).__name__}: {error}")))
+        try:  # what the parent will unpickle: an exception that does not survive a round trip (a local class, a
+            pickle.loads(pickle.dumps(error))  # constructor with more arguments than its args) goes as its text
+        except Exception:
+            error = NsppcError(f"drawing the figures failed: {type(error).__name__}: {error}")
+        conn.send(("error", error))
         return
     conn.send(("done", (paths, time.perf_counter() - start)))
 
