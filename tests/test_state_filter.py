@@ -258,3 +258,15 @@ def test_the_filter_is_told_the_noise_the_delay_and_the_limits(tmp_path: Path) -
     quiet_q = parse_config(planar_config({"measurement_noise": [0.0, 1e-3]}), tmp_path, "x")
     assert filter_noise(quiet_q) == (NOISE_FLOOR, 1e-3)
     assert not isinstance(build_scenario(parse_config(planar_config({}), tmp_path, "x")).controller, Filtered)
+
+
+def test_an_estimate_that_overflows_starts_again_from_the_measurement(planar: Robot) -> None:
+    """A diverging plant (here a measured speed of 1e300 rad/s) must not hand the controller NaN."""
+    state_filter = StateFilter(planar, DT, (1e-4, 1e-3), 2.0)
+    q0, wild = np.array([0.5, 1.3, 1.3]), np.full(3, 1e300)
+    state_filter.reset(q0, np.zeros(3))
+    for _ in range(3):
+        state_filter.applied(np.zeros(3))
+        q_hat, v_hat = state_filter.update(q0, wild)
+        assert np.all(np.isfinite(q_hat)) and np.all(np.isfinite(v_hat))
+    assert state_filter.restarts >= 1

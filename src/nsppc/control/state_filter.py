@@ -112,6 +112,7 @@ class StateFilter:
         delay: Age of the measurements [periods].
         gain: The Kalman gain ``K`` (3 × 2), the same for every joint.
         measures_velocity: Whether the measured velocity is used (``σ_v`` finite).
+        restarts: How many times the estimate was not finite and the filter started again from the measurement.
     """
 
     def __init__(
@@ -135,6 +136,7 @@ class StateFilter:
         self.dt, self.delay = float(dt), delay
         self.gain = kalman_gain(self.dt, float(noise[0]), float(noise[1]), float(bandwidth_hz))
         self.measures_velocity = math.isfinite(float(noise[1]))
+        self.restarts = 0
         self._robot = robot.copy()
         self._q: FloatArray = np.zeros(int(robot.nq))
         self._v: FloatArray = np.zeros(int(robot.nv))
@@ -182,12 +184,20 @@ class StateFilter:
         q_now, v_now = self._q, self._v
         for tau in self._torques:  # the delay: forward through the torques applied since the measured state
             q_now, v_now = self._predict(q_now, v_now, tau)
+        if not (np.all(np.isfinite(q_now)) and np.all(np.isfinite(v_now))):
+            # The model's prediction overflowed (an arm far outside anything the model was made for, as when the
+            # plant is diverging): start again from this measurement rather than hand the controller NaN.
+            self.restarts += 1
+            v_start = v if self.measures_velocity else np.zeros_like(self._v)
+            self._torques.clear()
+            return self.reset(q, v_start)
         return q_now.copy(), v_now.copy()
 
     def _predict(self, q: FloatArray, v: FloatArray, tau: FloatArray) -> tuple[FloatArray, FloatArray]:
         """One period ahead under the held torque ``tau``: the model's acceleration plus the learned ``d̂``."""
         M, C, g = self._robot.dynamics_terms(q, v)
-        acceleration = np.linalg.solve(M, tau - C @ v - g) + self._d
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is caught in update()
+            acceleration = np.linalg.solve(M, tau - C @ v - g) + self._d
         dt = self.dt
         return self._robot.integrate(q, v * dt + 0.5 * dt * dt * acceleration), v + acceleration * dt
 
