@@ -12,7 +12,8 @@
 8. the torque ``τ = Jᵀ f + M Z (λ̇_c − Ż# q̇) + C q̇ + g`` (eqs. 11, 17), clipped to the torque and rate limits (§11).
 
 Each helper implements one of those steps on named arrays; the records it reads (``gains``, ``model``,
-``state``, ``out``) are described in :mod:`nsppc.control.law_data`. The same source runs compiled (Numba) and
+``state``, ``out``) are described in :mod:`nsppc.control.law_data`. The helpers are compiled into the step
+(:data:`nsppc.control.linalg.inline_kernel`), which is one compiled function. The same source runs compiled (Numba) and
 uncompiled (``NUMBA_DISABLE_JIT=1``); ``tests/test_law.py`` checks that both give the same torque.
 
 The null space is handled in joint space, without r × r matrices (§12): with ``Q₁`` an orthonormal basis of the
@@ -35,6 +36,7 @@ from nsppc.control.funnel import bounds_kernel, rho_kernel, transform_kernel
 from nsppc.control.linalg import (
     cholesky_solve,
     copy_into,
+    inline_kernel,
     kernel,
     mat_t_vec,
     mat_vec,
@@ -57,7 +59,7 @@ OUTSIDE = 1
 NOT_FINITE = 2
 
 
-@kernel
+@inline_kernel
 def task_error(model: Any, reference: Any, v: FloatArray, q_or_error: FloatArray, w: Any) -> None:
     """Step 1, §1: ``e``, ``ė``, ``J_e``, ``J̇_e``, ``b`` (``ë = J_e q̈ + b``) and ``q̃ = q ⊖ q_d`` into ``w``.
 
@@ -89,7 +91,7 @@ def task_error_into(law: Any, reference: Any, v: FloatArray, q_or_error: FloatAr
         e[i] = e_step[i]
 
 
-@kernel
+@inline_kernel
 def funnel(gains: Any, state: Any, t: float, w: Any) -> bool:
     """Step 2, §3: the funnel ``ρ``, ``ρ̇``, ``ρ̈`` (eq. 19) and ``ξ = L(e/ρ)``, ``L̇`` (eqs. 22–23, centred).
 
@@ -101,7 +103,7 @@ def funnel(gains: Any, state: Any, t: float, w: Any) -> bool:
     return transform_kernel(w.e, rho, state.sign, gains.delta, w.xi, w.L_dot, w.margin)
 
 
-@kernel
+@inline_kernel
 def residual_velocity(gains: Any, w: Any) -> None:
     """Step 3, §4: ``z = ė − ė_d`` (eq. 25) with ``ė_d = e ρ̇/ρ − k1 ρ ξ`` (eq. 28), and ``ė̇_d − b``."""
     e, edot, rho, rho_dot, rho_ddot, xi, L_dot = w.e, w.edot, w.rho[0], w.rho_dot, w.rho_ddot, w.xi, w.L_dot
@@ -116,7 +118,7 @@ def residual_velocity(gains: Any, w: Any) -> None:
         target[i] = edot_d_dot - b[i]  # ë_d − b, the task acceleration wanted before feedback
 
 
-@kernel
+@inline_kernel
 def decomposition(gains: Any, model: Any, state: Any, v: FloatArray, w: Any) -> tuple[float, float]:
     """Step 4, §2 and §12: the basis ``Z``, ``σ_min(J)``, the damping ``μ²`` (§8) and the factors that replace ``M⁻¹``.
 
@@ -145,7 +147,7 @@ def decomposition(gains: Any, model: Any, state: Any, v: FloatArray, w: Any) -> 
     return sigma_min, mu2
 
 
-@kernel
+@inline_kernel
 def observe(gains: Any, state: Any, v: FloatArray, dt: float, w: Any) -> None:
     """Step 5, §5: advance the observer on the torque applied since the previous step; ``τ̂`` and ``J#ᵀτ̂``.
 
@@ -164,7 +166,7 @@ def observe(gains: Any, state: Any, v: FloatArray, dt: float, w: Any) -> None:
     mat_vec(w.J_sharp_t, w.tau_hat, w.task_force_hat)  # J#ᵀ τ̂ = Mx J M⁻¹ τ̂
 
 
-@kernel
+@inline_kernel
 def task_force(gains: Any, w: Any) -> None:
     """Step 6, §4: the task force ``f = Mx(ë_d − b) − (½Ṁx + Kp) z − L̇Pξ/ρ + J#ᵀτ̂`` (eq. 26 corrected).
 
@@ -198,7 +200,7 @@ def task_force(gains: Any, w: Any) -> None:
         f[a] = Mx_target[a] + 0.5 * minus_Mx_dot_z[a] - Kp_z[a] - barrier + task_force_hat[a]  # eq. (26)
 
 
-@kernel
+@inline_kernel
 def null_space_torque(gains: Any, model: Any, state: Any, v: FloatArray, w: Any, tau_null: FloatArray) -> None:
     """Step 7, §6 in the joint-space form of §12: ``tau_null = M Z (λ̇_c − Ż# q̇)`` [N m], and ``λ``.
 
@@ -271,7 +273,7 @@ def null_space_torque(gains: Any, model: Any, state: Any, v: FloatArray, w: Any,
             tau_null[i] += Q1t[a, i] * c_y[a]  # −M N y = −y + Q₁ S⁻¹ Y₁ᵀ y
 
 
-@kernel
+@inline_kernel
 def torque(gains: Any, state: Any, w: Any, tau_null: FloatArray, tau: FloatArray, dt: float) -> bool:
     """Step 8, §2 and §11: ``τ = Jᵀ f + M Z(λ̇_c − Ż# q̇) + C q̇ + g`` (eqs. 11, 17; ``M J# = Jᵀ Mx``), clipped.
 
@@ -310,7 +312,7 @@ def torque(gains: Any, state: Any, w: Any, tau_null: FloatArray, tau: FloatArray
     return saturated
 
 
-@kernel
+@inline_kernel
 def diagnose(
     gains: Any, state: Any, w: Any, out: Any, inside: bool, sigma_min: float, mu2: float, saturated: bool
 ) -> float:
