@@ -354,7 +354,8 @@ def control_step(law: Any, reference: Any, v: FloatArray, q_or_error: FloatArray
     Args:
         law: The controller's records (:mod:`nsppc.control.law_data`); ``law.model`` holds the terms of the
             measured state (Pinocchio's passes ran on it).
-        reference: The reference at ``t`` (:func:`nsppc.control.law_data.new_reference`).
+        reference: The reference at ``t`` (:func:`nsppc.control.law_data.new_reference`, or
+            :func:`~nsppc.control.law_data.new_position_reference` for a position task).
         v: Measured joint velocity ``(n,)`` [rad/s].
         q_or_error: With ``model.vector_space``, the measured configuration ``q`` ``(n,)``; otherwise the
             posture error ``q ⊖ q_d`` from ``pin.difference``.

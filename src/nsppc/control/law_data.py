@@ -9,10 +9,11 @@ The step works on five records, each a set of named arrays and numbers, gathered
 * ``out``: the torque, the null-space torque and the diagnostics, as views into the arrays the controller returns;
 * ``work``: the step's intermediate quantities, by name (:data:`WORK_FIELDS`), so that the step allocates nothing.
 
-The reference of each step is a record too (:func:`new_reference`). Compiled, each record is a Numba
-``StructRef`` (a mutable struct handed by reference, so the step's call passes one object instead of tens of
-arrays); with ``NUMBA_DISABLE_JIT=1`` the same constructors return plain Python objects with the same attributes,
-and the same source of the step runs on them uncompiled.
+The reference of each step is a record too (:func:`new_reference`; :func:`new_position_reference`, without an
+orientation, for a position task). Compiled, each record is a Numba ``StructRef`` (a mutable struct handed by
+reference, so the step's call passes one object instead of tens of arrays); with ``NUMBA_DISABLE_JIT=1`` the same
+constructors return plain Python objects with the same attributes, and the same source of the step runs on them
+uncompiled.
 """
 
 from __future__ import annotations
@@ -134,10 +135,16 @@ if COMPILED:
         x_d=any_vector, xdot_d=any_vector, xddot_d=any_vector, R_d=any_matrix, w_d=any_vector,
         wdot_d=any_vector,
     )  # fmt: skip
+    #: A position task's reference: its orientation fields are ``None``, so that the step compiled for it leaves
+    #: out the orientation rows of the task error (:func:`nsppc.control.task.error_kernel`).
+    POSITION_REFERENCE = record_type(
+        _ReferenceType,
+        x_d=any_vector, xdot_d=any_vector, xddot_d=any_vector, R_d=types.none, w_d=types.none, wdot_d=types.none,
+    )  # fmt: skip
     LAW = record_type(_LawType, gains=GAINS, model=MODEL, state=STATE, out=OUTPUTS, work=WORK)
     _new = structref.new
 else:
-    GAINS = MODEL = STATE = OUTPUTS = REFERENCE = LAW = None
+    GAINS = MODEL = STATE = OUTPUTS = REFERENCE = POSITION_REFERENCE = LAW = None
     Gains = Model = State = Outputs = Reference = Law = Record  # type: ignore[misc,assignment]
 
 
@@ -327,19 +334,28 @@ def new_reference(
     w_d: FloatArray,
     wdot_d: FloatArray,
 ) -> Any:
-    """A reference record for one step (see :class:`nsppc.control.reference.RefSample`).
+    """A pose task's reference record for one step (see :class:`nsppc.control.reference.RefSample`).
 
     Args:
         x_d: Desired position rows ``(k,)`` [m].
         xdot_d: Their velocity [m/s].
         xddot_d: Their acceleration [m/s²].
-        R_d: Desired orientation ``(3, 3)`` (pose task; anything otherwise).
+        R_d: Desired orientation ``(3, 3)``.
         w_d: Desired angular velocity ``(3,)`` [rad/s].
         wdot_d: Desired angular acceleration ``(3,)`` [rad/s²].
     """
     reference = new(REFERENCE)
     reference.x_d, reference.xdot_d, reference.xddot_d = x_d, xdot_d, xddot_d
     reference.R_d, reference.w_d, reference.wdot_d = R_d, w_d, wdot_d
+    return reference
+
+
+@kernel
+def new_position_reference(x_d: FloatArray, xdot_d: FloatArray, xddot_d: FloatArray) -> Any:
+    """A position task's reference record for one step: :func:`new_reference` without an orientation (``None``)."""
+    reference = new(POSITION_REFERENCE)
+    reference.x_d, reference.xdot_d, reference.xddot_d = x_d, xdot_d, xddot_d
+    reference.R_d, reference.w_d, reference.wdot_d = None, None, None
     return reference
 
 

@@ -35,6 +35,7 @@ from nsppc.control.law_data import (
     new_law,
     new_model,
     new_outputs,
+    new_position_reference,
     new_reference,
     new_state,
     restart_funnel,
@@ -55,7 +56,6 @@ from nsppc.model.robot import Robot
 __all__ = ["SAMPLE_TIME_LIMIT", "PPCController", "PPCParams", "diagnostics_layout"]
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
-_NO_ROTATION = np.eye(3)
 _new_tuple = tuple.__new__
 class PPCController:
     """Null-space prescribed-performance controller (a :class:`nsppc.control.protocol.Controller`).
@@ -304,9 +304,11 @@ class PPCController:
     def _step_reference(self, ref: RefSample) -> Any:
         """The reference record of a sample (the same record while the sample is the same, at rest)."""
         if ref is not self._reference_sample:
-            rotation_d = _NO_ROTATION if ref.rotation is None else ref.rotation
-            self._reference = new_reference(ref.position, ref.velocity, ref.acceleration, rotation_d,
-                                            ref.angular_velocity, ref.angular_acceleration)  # fmt: skip
+            if ref.rotation is None:  # a position task: no orientation, and the step compiled without its rows
+                self._reference = new_position_reference(ref.position, ref.velocity, ref.acceleration)
+            else:
+                self._reference = new_reference(ref.position, ref.velocity, ref.acceleration, ref.rotation,
+                                                ref.angular_velocity, ref.angular_acceleration)  # fmt: skip
             self._reference_sample = ref
         return self._reference
 

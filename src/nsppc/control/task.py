@@ -29,7 +29,6 @@ from nsppc.errors import ControllerError
 from nsppc.model.robot import Terms
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
-_NO_ROTATION = np.eye(3)
 #: Rows of :func:`error_kernel`'s scratch (of at least 3 columns).
 ERROR_SCRATCH_ROWS = 15
 
@@ -63,7 +62,7 @@ def error_kernel(
     x_d: FloatArray,
     xdot_d: FloatArray,
     xddot_d: FloatArray,
-    R_d: FloatArray,
+    R_d: FloatArray | None,
     w_d: FloatArray,
     wdot_d: FloatArray,
     e: FloatArray,
@@ -84,9 +83,10 @@ def error_kernel(
         x_d: Desired position rows ``(k,)`` [m].
         xdot_d: Their velocity [m/s].
         xddot_d: Their acceleration [m/s²].
-        R_d: Desired orientation ``(3, 3)`` (pose task).
-        w_d: Desired angular velocity ``(3,)`` [rad/s].
-        wdot_d: Desired angular acceleration ``(3,)`` [rad/s²].
+        R_d: Desired orientation ``(3, 3)`` of the pose task; ``None`` for a position task, whose kernel, compiled
+            for ``None``, leaves out the orientation rows below.
+        w_d: Desired angular velocity ``(3,)`` [rad/s] (pose task; read only with ``R_d``).
+        wdot_d: Desired angular acceleration ``(3,)`` [rad/s²] (pose task; read only with ``R_d``).
         e: Out: the error ``(m,)``.
         edot: Out: its time derivative ``(m,)``.
         Je: Out: the error Jacobian ``(m, n)``.
@@ -111,7 +111,9 @@ def error_kernel(
         for j in range(n):
             Je[i, j] = J[i, j]
             Jedot[i, j] = Jdot[i, j]
-    if m == k:
+    if R_d is None:  # a position task: Numba prunes the orientation rows when compiling for a None R_d
+        return
+    if m == k:  # a position task handed an orientation
         return
     R_e, A, A_dot = scratch[0:3, 0:3], scratch[3:6, 0:3], scratch[6:9, 0:3]
     phi, Rw, Rwdot = scratch[9, 0:3], scratch[10, 0:3], scratch[11, 0:3]  # Rw = R_e ω_d, Rwdot = R_e ω̇_d
@@ -209,7 +211,7 @@ def error_of(
         np.asarray(ref.position, dtype=float),
         np.asarray(ref.velocity, dtype=float),
         np.asarray(ref.acceleration, dtype=float),
-        _NO_ROTATION if ref.rotation is None else np.asarray(ref.rotation, dtype=float),
+        None if ref.rotation is None else np.asarray(ref.rotation, dtype=float),
         np.asarray(ref.angular_velocity, dtype=float),
         np.asarray(ref.angular_acceleration, dtype=float),
         e,
