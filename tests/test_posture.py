@@ -17,7 +17,8 @@ import pytest
 
 from conftest import PANDA_READY
 from nsppc.config.load import parse_config
-from nsppc.control.posture import limit_gains, limit_potential, posture_stiffness
+from nsppc.control.posture import limit_gains, limit_potential, posture_gains, posture_stiffness
+from nsppc.control.ppc_params import PPCParams
 from nsppc.experiment import build_scenario, run_scenario
 from nsppc.model.robot import Robot
 
@@ -45,6 +46,20 @@ def test_the_floor_of_a_light_joint_is_capped_at_what_the_sampled_loop_holds() -
     Kv, _ = posture_stiffness(M, np.zeros(2, dtype=bool), 8.0, 50.0, 500.0, 100.0, 1.0)
     assert Kv[0, 0] == pytest.approx(64.0 + 0.0 * 50.0 + (50.0 - 64.0) * 0.0)  # 64 > 50: no floor needed
     assert Kv[1, 1] == pytest.approx(100.0**2 * 1e-4)  # capped: sqrt(Kv/M) = 100 rad/s, not sqrt(50/1e-4)
+
+
+def test_with_torque_limits_the_floor_is_at_most_the_limit_over_the_floor_deflection(panda: Robot) -> None:
+    M = np.diag([0.001, 0.001])  # ω² M_ii = 0.064 N m/rad: the floor decides
+    Kv, _ = posture_stiffness(M, np.zeros(2, dtype=bool), 8.0, 50.0, 500.0, None, 1.0, np.array([0.5, 80.0]))
+    np.testing.assert_allclose(np.diag(Kv), [0.5, 50.0])  # 0.5 N m over 1 rad; 80 N m allows the whole floor
+    q0 = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+    tight = (4.0, 7.5, 7.0, 27.0, 1.5, 3.5, 0.5)  # the robustness benchmark's tight Panda limits [N m]
+    inertia_scaled = 8.0**2 * np.diag(panda.terms(q0, np.zeros(7)).M)  # ω² M_ii, null_frequency 8 rad/s
+    free = posture_gains(panda, q0, PPCParams(), None).Kv
+    limited = posture_gains(panda, q0, PPCParams(torque_limits=tight), None).Kv
+    np.testing.assert_allclose(np.diag(free), np.maximum(inertia_scaled, 50.0))
+    np.testing.assert_allclose(np.diag(limited), np.maximum(inertia_scaled, np.minimum(50.0, np.array(tight) / 1.0)))
+    assert np.diag(limited)[6] < 0.6 < 50.0 == pytest.approx(np.diag(free)[6])
 
 
 def potential(q_tilde: np.ndarray, arrays: dict[str, np.ndarray]) -> tuple[float, np.ndarray]:

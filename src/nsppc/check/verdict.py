@@ -256,7 +256,7 @@ def _convergence_within(config: ExperimentConfig, decay: float, adapted: dict[st
     if params.k1 <= cap:
         return config
     unit = 10.0 ** (math.floor(math.log10(cap)) - 2)
-    k1 = math.floor(cap / unit) * unit  # rounded down to 3 digits, as the decay
+    k1 = float(f"{math.floor(cap / unit) * unit:.3g}")  # rounded down to 3 digits, as the decay
     adapted.update(k1=k1, k1_configured=float(params.k1))
     controller = dataclasses.replace(config.controller, params=dataclasses.replace(params, k1=k1))
     return dataclasses.replace(config, controller=controller)

@@ -6,7 +6,8 @@ the motions that leave the end effector where it is.
 * :func:`posture_stiffness`: ``Kv = ω² M(q_d)`` (§1) with a floor on its diagonal in physical units
   ([N m/rad] on revolute joints, [N/m] on prismatic ones), so that a push on a light arm's body turns it by a
   bounded angle; the floor of a joint is capped at the stiffness the sampled loop can hold on that joint's
-  inertia (``M_ii (max_null_step / dt)²``), so light links stay stable. The floor's share ``ΔK_i`` of the
+  inertia (``M_ii (max_null_step / dt)²``), so light links stay stable, and, with torque limits, at the limit over
+  ``floor_deflection``, so that the floor alone does not saturate a weak joint. The floor's share ``ΔK_i`` of the
   diagonal gets its own damping ``D_i = 2ζ sqrt(ΔK_i M_ii)``, projected into the null space as
   ``Kλ_D = Zᵀ D Z``: ``Kλ = 2ζω Mλ`` alone would leave a floored light joint with a damping ratio of ``ζ ω / ω_i``.
 * :func:`limit_gains` and :func:`limit_potential`: ``U(q) = Σ_i ½ k_i (β_i − d_i)²`` while the distance ``d_i``
@@ -43,6 +44,7 @@ def posture_stiffness(
     floor_prismatic: float,
     max_frequency: float | None,
     damping_ratio: float,
+    max_floor: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """``Kv = ω² M(q_d) + diag(ΔK)``, ``ΔK_i = max(0, k_min,i − ω² M_ii(q_d))`` [N m/rad, N/m], and ``D``.
 
@@ -56,6 +58,8 @@ def posture_stiffness(
         floor_prismatic: Least diagonal stiffness of a prismatic joint [N/m].
         max_frequency: Highest ``sqrt(k_min,i / M_ii)`` the floor may give a joint [rad/s] (``None``: no cap).
         damping_ratio: ``ζ`` of the floor's damping [-].
+        max_floor: Highest floor of each joint ``(n,)`` [N m/rad, N/m] (``None``: no cap): with torque limits, the
+            limit over ``floor_deflection``.
 
     Returns:
         ``Kv`` ``(n, n)`` and the floor's joint damping ``D = 2ζ sqrt(ΔK M_ii)`` ``(n,)`` [N m s/rad, N s/m].
@@ -65,6 +69,8 @@ def posture_stiffness(
     k_min = np.where(prismatic, floor_prismatic, floor)
     if max_frequency is not None:
         k_min = np.minimum(k_min, max_frequency**2 * inertia)  # what the sampled loop holds on a light joint
+    if max_floor is not None:
+        k_min = np.minimum(k_min, max_floor)  # what the joint's actuator can hold against a deflection
     added = np.maximum(0.0, k_min - np.diag(Kv))
     return Kv + np.diag(added), 2.0 * damping_ratio * np.sqrt(added * inertia)
 
@@ -181,9 +187,11 @@ def posture_gains(robot: Robot, posture: FloatArray, params: PPCParams, Kv_fixed
         M_posture = robot.terms(posture, np.zeros(n)).M
         prismatic = np.array([effort_unit(robot.model, j) == "N" for j in range(n)])
         max_frequency = None if params.control_period is None else params.max_null_step / params.control_period
+        actuators = params.torque_limits
+        max_floor = None if actuators is None else np.asarray(actuators, dtype=float) / params.floor_deflection
         Kv, D_floor = posture_stiffness(
             M_posture, prismatic, params.null_frequency, params.kv_floor, params.kv_floor_prismatic, max_frequency,
-            params.null_damping,
+            params.null_damping, max_floor,
         )  # fmt: skip
     if params.klam is not None:
         D_floor = np.zeros(n)

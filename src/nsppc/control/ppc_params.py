@@ -114,6 +114,10 @@ class PPCParams:
         max_null_step: Largest ``sqrt(kv_floor / M_ii) · control_period`` the floor may give a joint [-]: on a
             very light joint the floor is lowered to what the sampled loop holds (no cap without a
             ``control_period``).
+        floor_deflection: With :attr:`torque_limits`, the floor of each joint is at most its limit divided by this
+            deflection [rad or m], so that the floor spring alone asks no more than the actuator gives until the
+            body is turned this far (on a Panda with 0.5 N m on its last joint the 50 N m/rad floor saturated it
+            at once and PPC lost the arm, measured).
         joint_limit_margin: Margin ``β`` of the joint-limit potential as a fraction of each joint's range [-]
             (§6.1): within ``β`` of a limit a spring of stiffness ``joint_limit_gain · Kv_ii`` pushes the joint
             back, in the null space. 0 turns the potential off.
@@ -159,6 +163,7 @@ class PPCParams:
     kv_floor: float = 50.0
     kv_floor_prismatic: float = 500.0
     max_null_step: float = 0.1
+    floor_deflection: float = 1.0
     joint_limit_margin: float = 0.1
     joint_limit_gain: float = 10.0
     kv: Gain | None = None
@@ -199,6 +204,7 @@ class PPCParams:
         _positive(self.null_frequency, "null_frequency", "[rad/s]")
         _positive(self.null_damping, "null_damping", "[-]")
         _positive(self.max_null_step, "max_null_step", "[-]")
+        _positive(self.floor_deflection, "floor_deflection", "[rad or m]")
         for name, unit in (("kv_floor", "[N m/rad]"), ("kv_floor_prismatic", "[N/m]"), ("joint_limit_gain", "[-]")):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
