@@ -29,8 +29,7 @@ simulation:
   torque_limits: urdf
   torque_rate_limit: 1000.0
   measurement_noise: [1.0e-4, 0.0]   # [rad, rad/s]: on q only; the velocity is estimated from q
-  velocity_estimate: {cutoff_hz: 30.0}   # no velocity sensor; with the state filter, the filter estimates v from q
-  state_filter: {bandwidth_hz: 5.0}      # [Hz]: the default 2 lags behind the push on this light arm (1.55 mm, measured)
+  velocity_estimate: {cutoff_hz: 30.0}   # no velocity sensor; the state filter (auto: 4.3 Hz here) estimates v from q
   measurement_delay: 1
   plant_mass_perturbation: 0.1
   seed: 0

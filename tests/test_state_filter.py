@@ -16,7 +16,7 @@ from conftest import PLANAR_CONFIG, ROOT
 from nsppc import ControllerError, Robot
 from nsppc.config import parse_config
 from nsppc.control.protocol import Command
-from nsppc.control.state_filter import DEFAULT_BANDWIDTH_HZ, Filtered, StateFilter, kalman_gain
+from nsppc.control.state_filter import AUTO_BANDWIDTH_HZ, Filtered, StateFilter, auto_bandwidth, kalman_gain
 from nsppc.errors import ConfigError
 from nsppc.experiment import build_scenario, run_experiment, run_scenario
 from nsppc.sim.disturbances import JointTorque
@@ -87,7 +87,7 @@ def filter_run(
     present state (q, v), one row per step."""
     plant = Simulator(planar, DT, 2.5e-4, "rk4", [JointTorque([0.0, -push, 0.0])])  # τ_d: τ_ext = +push
     noise = told or (max(sigma[0], 1e-9), max(sigma[1], 1e-9))
-    state_filter = StateFilter(planar, DT, noise, DEFAULT_BANDWIDTH_HZ, delay if told_delay is None else told_delay)
+    state_filter = StateFilter(planar, DT, noise, AUTO_BANDWIDTH_HZ, delay if told_delay is None else told_delay)
     rng = np.random.default_rng(0)
     q, v = np.array([0.5, 1.3, 1.3]), np.zeros(3)
     state_filter.reset(q + sigma[0] * rng.standard_normal(3), v)  # the first sample is noisy too
@@ -118,7 +118,7 @@ def test_the_estimate_is_better_than_the_measurement_and_learns_an_unmodelled_to
 def test_a_noiseless_velocity_still_lets_the_position_correct_the_estimate(planar: Robot) -> None:
     """σ_v = 0 is told as 2π f_d σ_q (nsppc.hardware.filter_noise): the first sample's error is corrected."""
     sigma = (1e-3, 0.0)
-    told = (sigma[0], 2.0 * np.pi * DEFAULT_BANDWIDTH_HZ * sigma[0])
+    told = (sigma[0], 2.0 * np.pi * AUTO_BANDWIDTH_HZ * sigma[0])
     late = np.abs(filter_run(planar, sigma, told=told)[2500:, :3]).mean()
     stuck = np.abs(filter_run(planar, sigma, told=(sigma[0], 1e-9))[2500:, :3]).mean()  # v trusted to rounding
     assert late < 0.2 * sigma[0] < stuck, (late, stuck)
@@ -202,8 +202,10 @@ def test_state_filter_key(tmp_path: Path) -> None:
     assert parse_config(planar_config({}), tmp_path, "x").simulation.state_filter_hz is None  # auto, noiseless
     quiet = parse_config(planar_config({}), tmp_path, "x").simulation
     later = dataclasses.replace(quiet, measurement_noise=(1e-4, 0.0))
-    assert later.state_filter_hz == DEFAULT_BANDWIDTH_HZ  # auto follows a noise set after parsing
-    assert parse_config(planar_config(noisy), tmp_path, "x").simulation.state_filter_hz == DEFAULT_BANDWIDTH_HZ
+    assert later.state_filter_hz == auto_bandwidth(1e-4)  # auto follows a noise set after parsing
+    assert parse_config(planar_config(noisy), tmp_path, "x").simulation.state_filter_hz == auto_bandwidth(1e-4)
+    assert auto_bandwidth(1e-3) == AUTO_BANDWIDTH_HZ and auto_bandwidth(1e-4) == pytest.approx(2.0 * 10 ** (1 / 3))
+    assert auto_bandwidth(1e-9) == auto_bandwidth(0.0) == 20.0  # capped
     assert (
         parse_config(planar_config({**noisy, "state_filter": "none"}), tmp_path, "x").simulation.state_filter_hz is None
     )
@@ -238,7 +240,7 @@ def test_with_the_filter_noise_no_longer_drives_the_error_out_of_the_funnel(tmp_
     result = run_experiment(parse_config(minjerk((1e-3, 1e-2), "auto"), path.parent, "filtered"), tmp_path, plots=False)
     assert result.metrics.funnel_violations == 0 and not result.metrics.diverged
     assert np.abs(result.log.tau_cmd).max() < 0.2 * np.abs(raw.log.tau_cmd).max()
-    assert json.loads((tmp_path / "metrics.json").read_text())["state_filter_hz"] == DEFAULT_BANDWIDTH_HZ
+    assert json.loads((tmp_path / "metrics.json").read_text())["state_filter_hz"] == AUTO_BANDWIDTH_HZ
 
 
 def test_the_filter_is_told_the_noise_the_delay_and_the_limits(tmp_path: Path) -> None:
@@ -254,7 +256,7 @@ def test_the_filter_is_told_the_noise_the_delay_and_the_limits(tmp_path: Path) -
     np.testing.assert_array_equal(scenario.controller._limits, scenario.robot.effort_limits)
     np.testing.assert_array_equal(scenario.controller._rates, np.full(7, 1000.0 * realistic.simulation.dt))
     quiet_v = parse_config(planar_config({"measurement_noise": [1e-3, 0.0]}), tmp_path, "x")
-    assert filter_noise(quiet_v) == (1e-3, 2.0 * np.pi * DEFAULT_BANDWIDTH_HZ * 1e-3)
+    assert filter_noise(quiet_v) == (1e-3, 2.0 * np.pi * AUTO_BANDWIDTH_HZ * 1e-3)
     quiet_q = parse_config(planar_config({"measurement_noise": [0.0, 1e-3]}), tmp_path, "x")
     assert filter_noise(quiet_q) == (NOISE_FLOOR, 1e-3)
     assert not isinstance(build_scenario(parse_config(planar_config({}), tmp_path, "x")).controller, Filtered)

@@ -17,7 +17,7 @@ import numpy as np
 
 from nsppc.config import ExperimentConfig
 from nsppc.control.protocol import Controller
-from nsppc.control.state_filter import DEFAULT_BANDWIDTH_HZ, Filtered, StateFilter
+from nsppc.control.state_filter import AUTO_MAX_HZ, Filtered, StateFilter
 from nsppc.errors import ConfigError
 from nsppc.model.robot import Robot
 
@@ -105,7 +105,7 @@ def filter_noise(config: ExperimentConfig) -> tuple[float, float]:
     sigma_q = max(sc.measurement_noise[0], NOISE_FLOOR)
     if sc.velocity_cutoff_hz is not None:
         return sigma_q, math.inf
-    bandwidth = sc.state_filter_hz or DEFAULT_BANDWIDTH_HZ
+    bandwidth = sc.state_filter_hz or AUTO_MAX_HZ
     sigma_v = sc.measurement_noise[1] if sc.measurement_noise[1] > 0 else 2.0 * math.pi * bandwidth * sigma_q
     return sigma_q, sigma_v
 

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from nsppc.control.funnel import FunnelSpec
-from nsppc.control.state_filter import DEFAULT_BANDWIDTH_HZ
+from nsppc.control.state_filter import auto_bandwidth
 from nsppc.errors import ConfigError
 from nsppc.sim.obstacles import Obstacle
 
@@ -174,11 +174,12 @@ class SimulationConfig:
     def state_filter_hz(self) -> float | None:
         """The state filter's bandwidth [Hz], or ``None`` for none.
 
-        ``"auto"`` is the default bandwidth whenever :attr:`measurement_noise` is not zero (so a noise set after
-        parsing, as the robustness benchmark sets it, gets the filter too), else none.
+        ``"auto"`` is :func:`~nsppc.control.state_filter.auto_bandwidth` of the noise on q whenever
+        :attr:`measurement_noise` is not zero (so a noise set after parsing, as the robustness benchmark sets it,
+        gets the filter too), else none.
         """
         if self.state_filter == "auto":
-            return DEFAULT_BANDWIDTH_HZ if any(x > 0 for x in self.measurement_noise) else None
+            return auto_bandwidth(self.measurement_noise[0]) if any(x > 0 for x in self.measurement_noise) else None
         return None if self.state_filter == "none" else float(self.state_filter)
 
     def plant_mass_scales(self, bodies: int) -> tuple[float, ...] | None:

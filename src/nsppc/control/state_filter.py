@@ -47,14 +47,31 @@ from nsppc.errors import ControllerError
 if TYPE_CHECKING:
     from nsppc.model.robot import Robot
 
-__all__ = ["DEFAULT_BANDWIDTH_HZ", "Filtered", "StateFilter", "kalman_gain"]
+__all__ = ["AUTO_BANDWIDTH_HZ", "AUTO_MAX_HZ", "AUTO_NOISE", "Filtered", "StateFilter", "auto_bandwidth", "kalman_gain"]
 
-#: The default bandwidth [Hz]. Of 1, 2, 5 and 10 Hz on the paper's planar arm under noise (``docs/derivation.md``
-#: §11.1), the highest that kept the peak torque within twice the noiseless run's (seed 0); 1 Hz lagged behind the
-#: disturbances.
-DEFAULT_BANDWIDTH_HZ = 2.0
+#: ``state_filter: auto``'s bandwidth [Hz] at the noise :data:`AUTO_NOISE`. Of 1, 2, 5 and 10 Hz on the paper's
+#: planar arm at σ_q = 1e-3 rad (``docs/derivation.md`` §11.1), the highest that kept the peak torque within twice
+#: the noiseless run's (seed 0); 1 Hz lagged behind the disturbances.
+AUTO_BANDWIDTH_HZ = 2.0
+#: The noise on q at which ``auto`` uses :data:`AUTO_BANDWIDTH_HZ` [rad].
+AUTO_NOISE = 1e-3
+#: The highest bandwidth ``auto`` uses [Hz] (a noise on q below 1e-6 rad).
+AUTO_MAX_HZ = 20.0
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
+
+
+def auto_bandwidth(sigma_q: float) -> float:
+    """``state_filter: auto``'s bandwidth [Hz] for a noise ``sigma_q`` on q [rad]: ``2 Hz · (1e-3 / σ_q)^(1/3)``.
+
+    A Kalman filter whose process noise (here the jerk intensity ``s``) is a property of the arm narrows as the
+    measurement gets noisier, its bandwidth going as ``(s / σ_q²)^(1/6)``; holding ``s`` at the value that gives
+    :data:`AUTO_BANDWIDTH_HZ` at :data:`AUTO_NOISE` gives this rule (4.3 Hz at 1e-4 rad, 9.3 Hz at 1e-5 rad), capped
+    at :data:`AUTO_MAX_HZ`. A less noisy arm lags less behind what the model misses.
+    """
+    if not sigma_q > 0:
+        return AUTO_MAX_HZ
+    return min(AUTO_MAX_HZ, AUTO_BANDWIDTH_HZ * (AUTO_NOISE / sigma_q) ** (1.0 / 3.0))
 
 
 def kalman_gain(dt: float, sigma_q: float, sigma_v: float, bandwidth_hz: float) -> FloatArray:
