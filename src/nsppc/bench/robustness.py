@@ -6,8 +6,10 @@ time, each applied to the parsed :class:`~nsppc.config.ExperimentConfig` with :f
 
 * ``model``: the plant's link masses and inertias scaled by 0.8, 0.9, 1.1 and 1.2, and one random per-link
   perturbation within ±20 % (seeded); the controller keeps the nominal model;
-* ``noise``: Gaussian noise on the measured ``q`` [rad] and ``v`` [rad/s] (seeded);
-* ``saturation``: the applied torque clipped at a limit (the URDF's effort limits, or a given limit);
+* ``noise``: Gaussian noise on the measured ``q`` [rad] and ``v`` [rad/s] (seeded), which every controller
+  sees through the default state filter (``simulation.state_filter: auto``);
+* ``saturation``: the applied torque clipped at a limit (the URDF's effort limits, or a given limit), with
+  ``funnel.adapt_to_limits`` (the funnel, and PPC's ``k1``, adapted before the run);
 * ``period``: control periods of 2 and 5 ms with the physics step kept at 0.25 ms;
 * ``disturbance``: every disturbance's torque and force scaled ×2, ×5, ×10, and a short impulsive push (10× the
   scenario's disturbance for 20 ms at the start of the second hold, on top of it);
