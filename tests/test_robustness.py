@@ -362,3 +362,11 @@ def test_cli_has_the_robustness_flag(capsys: pytest.CaptureFixture[str]) -> None
     assert "--speed takes only --out" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         build_parser().parse_args(["bench", "--robustness", "--jobs", "0"])
+
+
+def test_the_summary_keeps_each_runs_label_beside_its_controller_type(tmp_path: Path) -> None:
+    scenarios = [RobustnessScenario("tiny", tiny_config(tmp_path, "tiny"), ())]  # the paper's gains: ppc_config runs
+    out = tmp_path / "out"
+    assert run_robustness(out, setpoints=1, scenarios=scenarios, families=["delay"], controllers=["ppc_config"]) == 0
+    runs = json.loads((out / "summary.json").read_text())["runs"]
+    assert [(r["controller"], r["controller_type"]) for r in runs] == [("ppc_config", "ppc")] * 2

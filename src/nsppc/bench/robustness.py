@@ -239,10 +239,11 @@ def run_robustness(
                 "family": r.fault.family,
                 "fault": r.fault.key,
                 "level": r.fault.level,
-                "controller": r.controller,
+                **r.metrics,
+                "controller": r.controller,  # the run's label (ppc_config, ...): after the metrics' own type
+                "controller_type": r.metrics.get("controller"),
                 "dt": r.dt,
                 "controller_saturated_steps": r.controller_saturated,
-                **r.metrics,
             }
             for r in runs
         ],
