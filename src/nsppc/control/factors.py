@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from nsppc.control.linalg import cholesky, cholesky_solve, kernel, spd_inverse, symmetric_eig
+from nsppc.control.linalg import cholesky, cholesky_solve, kernel, smallest_entry, spd_inverse, symmetric_eig
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
@@ -62,7 +62,7 @@ def inverse_inertia_factors(M: FloatArray, mu2: float, w: Any) -> None:
     if mu2 > 0.0:
         eig_values = w.eig_values
         symmetric_eig(M, eig_values, w.eig_vectors, w.eig_work)  # ‖M⁻¹‖₂ = 1/λ_min(M): μ in Jacobian units
-        smallest = np.min(eig_values)
+        smallest = smallest_entry(eig_values)
         for a in range(m):
             A[a, a] += mu2 / smallest
             G[a, a] += mu2

@@ -26,7 +26,7 @@ STAMP_NAME = "nsppc-sources.sha256"
 #: The package's root folder (``nsppc/``).
 PACKAGE = Path(__file__).resolve().parents[1]
 #: Text that marks a source file as holding compiled code.
-KERNEL_MARKERS: tuple[str, ...] = ("@kernel", "numba.njit", "structref")
+KERNEL_MARKERS: tuple[str, ...] = ("@kernel", "@inline_kernel", "numba.njit", "structref")
 
 
 def _probe_source() -> int:  # never called: its cache locator tells where this package's kernels are cached

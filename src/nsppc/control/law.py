@@ -40,6 +40,7 @@ from nsppc.control.linalg import (
     kernel,
     mat_t_vec,
     mat_vec,
+    smallest_entry,
     sym_vec,
     warm_smallest_singular_value,
 )
@@ -338,7 +339,7 @@ def diagnose(
     copy_into(w.task_force_hat, out.task_force_hat)
     copy_into(lam, out.lam)
     copy_into(tau_hat, out.tau_hat)
-    out.margin[0] = np.min(w.margin)
+    out.margin[0] = smallest_entry(w.margin)
     out.inside[0] = 1.0 if inside else 0.0
     out.V[0], out.V_null[0], out.sigma_min[0] = V, V_null, sigma_min
     out.singular[0] = 1.0 if mu2 > 0.0 else 0.0
@@ -370,7 +371,7 @@ def control_step(law: Any, reference: Any, v: FloatArray, q_or_error: FloatArray
     task_error(model, reference, v, q_or_error, w)  # 1. e, ė, J_e, J̇_e, b (§1) and q̃
     inside = funnel(gains, state, t, w)  # 2. ρ (eq. 19), ξ and L̇ (eqs. 22-23)
     if not inside and not state.clamp:
-        out.margin[0] = np.min(w.margin)  # how far outside, for the caller
+        out.margin[0] = smallest_entry(w.margin)  # how far outside, for the caller
         return OUTSIDE
     residual_velocity(gains, w)  # 3. z (eqs. 25, 28) and ë_d − b
     sigma_min, mu2 = decomposition(gains, model, state, v, w)  # 4. Z, Mx, J# (eqs. 6-10, §12), damped (§8)

@@ -75,6 +75,19 @@ def copy_into(source: FloatArray, target: FloatArray) -> None:
         target[i] = source[i]
 
 
+@kernel
+def smallest_entry(x: FloatArray) -> float:
+    """The smallest entry of a non-empty vector, NaN if one is NaN: ``np.min(x)``.
+
+    ``np.min`` would compile Numba's array iterator and ``take`` into the step (0.5 s of CPU on an empty cache).
+    """
+    smallest = x[0]
+    for i in range(1, x.shape[0]):
+        if x[i] < smallest or math.isnan(x[i]):
+            smallest = x[i]
+    return smallest
+
+
 #: Off-diagonal size, relative to the diagonal, below which a Jacobi rotation is skipped.
 _JACOBI_TOLERANCE = 1e-15
 _JACOBI_SWEEPS = 60

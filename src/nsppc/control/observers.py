@@ -14,7 +14,7 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
-from nsppc.control.linalg import kernel
+from nsppc.control.linalg import inline_kernel, kernel
 from nsppc.model.robot import Terms
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
@@ -116,7 +116,7 @@ def estimate_kernel(kind: int, state: FloatArray, out: FloatArray) -> None:
             out[i] = 0.0
 
 
-@kernel
+@inline_kernel
 def undo_kernel(kind: int, state: FloatArray) -> None:
     """Take the last update back (adaptive only: the momentum residual integrates the torque applied)."""
     if kind == ADAPTIVE:

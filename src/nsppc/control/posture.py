@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from nsppc.control.linalg import kernel
+from nsppc.control.linalg import inline_kernel
 from nsppc.model.info import effort_unit
 
 if TYPE_CHECKING:
@@ -107,7 +107,7 @@ def limit_gains(
     }
 
 
-@kernel
+@inline_kernel
 def limit_potential(
     q_tilde: FloatArray, low: FloatArray, high: FloatArray, margin: FloatArray, stiffness: FloatArray, grad: FloatArray
 ) -> float:
