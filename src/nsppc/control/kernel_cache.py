@@ -40,7 +40,7 @@ def _cached_probe() -> tuple[Any, bool]:
     writable home has neither, and ``cache=True`` then raises at decoration ("no locator available"), which would
     make ``import nsppc`` fail. Then the cache goes to a folder of the system's temporary directory
     (``numba.config.CACHE_DIR``, as ``NUMBA_CACHE_DIR`` would set it), and if even that cannot hold it the kernels
-    are compiled in memory in every process (about 20 s each time; set ``NUMBA_CACHE_DIR`` to a writable folder).
+    are compiled in memory in every process (about 15 s each time; set ``NUMBA_CACHE_DIR`` to a writable folder).
     """
     try:
         return numba.njit(cache=True)(_probe_source), True
@@ -149,5 +149,5 @@ def compile_notice() -> str | None:
     if folder is not None and is_cached("law.control_step", folder):
         return None
     where = f"later runs load it from {folder}" if folder is not None else "no writable cache: set NUMBA_CACHE_DIR"
-    return f"nsppc: compiling the control step, once (about 20 s); {where}"
+    return f"nsppc: compiling the control step, once (about 15 s); {where}"
 
