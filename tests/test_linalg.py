@@ -148,3 +148,14 @@ def test_a_command_is_independent_of_later_steps(planar) -> None:  # type: ignor
     controller.compute(1e-3, q + 0.01, np.ones(3))
     np.testing.assert_array_equal(first.tau, tau)
     np.testing.assert_array_equal(first.diagnostics["e"], e)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=1, max_size=9),
+)
+def test_smallest_entry_is_numpys_min(values: list[float]) -> None:
+    from nsppc.control.linalg import smallest_entry
+
+    x = np.array(values)
+    np.testing.assert_array_equal(smallest_entry(x), np.min(x))  # NaN if any entry is NaN, as np.min
