@@ -331,14 +331,7 @@ def _velocity_estimate(raw: object) -> float | None:
     """
     if raw in ("none", None):
         return None
-    path = "simulation.velocity_estimate"
-    if not isinstance(raw, dict):
-        raise ConfigError(f"{path}: expected 'none' or a mapping {{cutoff_hz: <Hz>}}, got {show(raw)}")
-    s = Section(raw, path)
-    s.finish(["cutoff_hz"])
-    if not s.has("cutoff_hz"):
-        raise ConfigError(f"{path}.cutoff_hz: required (the low-pass filter's cutoff [Hz])")
-    return positive(s, "cutoff_hz", 0.0, "[Hz]")
+    return _frequency(raw, "simulation.velocity_estimate", "cutoff_hz", "'none'", "the low-pass filter's cutoff")
 
 
 def _state_filter(raw: object) -> str | float:
@@ -347,18 +340,33 @@ def _state_filter(raw: object) -> str | float:
     Raises:
         ConfigError: Another value, an unknown key or a missing ``bandwidth_hz``; the message names the key path.
     """
-    path = "simulation.state_filter"
     if raw in ("auto", "none"):
         return str(raw)
     if raw is None:
         return "none"
+    return _frequency(raw, "simulation.state_filter", "bandwidth_hz", "'auto', 'none'", "the filter's bandwidth")
+
+
+def _frequency(raw: object, path: str, key: str, words: str, meaning: str) -> float:
+    """The frequency of a one-key mapping ``{key: f}`` at ``path``, ``f`` finite and > 0 [Hz].
+
+    Args:
+        raw: The value at ``path``.
+        path: Its key path, for the messages.
+        key: The mapping's one key.
+        words: The other values the key accepts, for the message (``"'none'"``).
+        meaning: What the frequency is, for the message of a missing key.
+
+    Raises:
+        ConfigError: Not a mapping, an unknown key, a missing ``key`` or a value out of range.
+    """
     if not isinstance(raw, dict):
-        raise ConfigError(f"{path}: expected 'auto', 'none' or a mapping {{bandwidth_hz: <Hz>}}, got {show(raw)}")
+        raise ConfigError(f"{path}: expected {words} or a mapping {{{key}: <Hz>}}, got {show(raw)}")
     s = Section(raw, path)
-    s.finish(["bandwidth_hz"])
-    if not s.has("bandwidth_hz"):
-        raise ConfigError(f"{path}.bandwidth_hz: required (the filter's bandwidth [Hz])")
-    return positive(s, "bandwidth_hz", 0.0, "[Hz]")
+    s.finish([key])
+    if not s.has(key):
+        raise ConfigError(f"{path}.{key}: required ({meaning} [Hz])")
+    return positive(s, key, 0.0, "[Hz]")
 
 
 _SIMULATION_KEYS = [
