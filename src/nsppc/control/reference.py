@@ -221,8 +221,8 @@ class SetpointPlan:
             # At rest from the move's end (its start for a step) until the next set point's move begins; the
             # interval is kept a little inside those times, where the test above decides as at any other time.
             margin = 1e-9 * max(1.0, spec.period)
-            start = self._restarts[i] + (0.0 if spec.profile == "step" else spec.move_time)
-            self._rest_from = -math.inf if i == 0 and spec.profile == "step" else start + margin
+            rest_start = self._restarts[i] + (0.0 if spec.profile == "step" else spec.move_time)  # [s]
+            self._rest_from = -math.inf if i == 0 and spec.profile == "step" else rest_start + margin
             self._rest_until = self._restarts[i + 1] - margin if i + 1 < len(self._restarts) else math.inf
             self._rest = self._at_rest[i]
             return self._rest
