@@ -6,9 +6,9 @@ resumed by running only the missing rows; a task whose worker process dies still
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
-import logging
 import os
 import sys
 from collections.abc import Iterator
@@ -33,20 +33,10 @@ VARYING = {"wall_time_s", *TASK_COLUMNS}
 
 @pytest.fixture(scope="module")
 def scheduler() -> Iterator[str]:
-    import importlib
+    from nsppc.sweep.engine import local_cluster
 
-    cluster = importlib.import_module("distributed").LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-    )
-    try:
+    with local_cluster(workers=2) as cluster:
         yield cluster.scheduler_address
-    finally:
-        cluster.close()
 
 
 def test_the_rows_of_a_grid_are_those_of_the_configs_run_one_by_one(tmp_path: Path, scheduler: str) -> None:
@@ -171,3 +161,36 @@ def test_the_local_cluster_is_on_loopback_without_profiler_and_closed_after() ->
         assert list(profiled.values()) == [False]
         cluster = client.cluster
     assert cluster.status.name == "closed"
+
+
+def _listening(process: Any) -> set[tuple[str, int]]:
+    """The (address, port) of every TCP socket that ``process`` and its children listen on."""
+    import psutil
+
+    found = set()
+    for each in [process, *process.children(recursive=True)]:
+        with contextlib.suppress(psutil.NoSuchProcess):
+            found |= {(c.laddr.ip, c.laddr.port) for c in each.net_connections("tcp") if c.status == "LISTEN"}
+    return found
+
+
+def test_a_local_sweep_listens_only_on_loopback_ports_chosen_free() -> None:
+    import psutil
+
+    from nsppc.sweep.engine import dask_client
+
+    me = psutil.Process()
+    before = _listening(me)
+    # Two clusters at once, as two sweeps on one machine: neither may take a fixed port the other then finds taken.
+    with dask_client(workers=1) as first, dask_client(workers=1) as second:
+        opened = _listening(me) - before
+        scheduler_ports = {int(c.scheduler.address.rsplit(":", 1)[1]) for c in (first, second)}
+        info = [c.scheduler_info() for c in (first, second)]
+    assert opened, "the clusters listen on nothing?"
+    assert {address for address, _ in opened} == {"127.0.0.1"}
+    ports = [port for _, port in opened]
+    assert len(ports) == len(set(ports))
+    assert not {8786, 8787} & set(ports), "a Dask default port: not chosen free"
+    assert scheduler_ports <= set(ports)
+    # Per cluster: the scheduler and its HTTP server, and per worker its own port, its HTTP server and its nanny.
+    assert len(ports) == sum(2 + 3 * len(each["workers"]) for each in info)

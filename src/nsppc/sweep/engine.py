@@ -1,7 +1,8 @@
 """Running a sweep's experiments on Dask distributed: the cluster, the submission, the collection of rows.
 
-By default :func:`dask_client` starts a ``LocalCluster`` on this machine (one single-threaded worker process per
-core, bound to 127.0.0.1, no dashboard, no profiler) and always closes it, also on an error or an interrupt;
+By default :func:`dask_client` starts a ``LocalCluster`` on this machine (:func:`local_cluster`: one
+single-threaded worker process per core, every port on 127.0.0.1 and chosen free, no dashboard, no profiler) and
+always closes it, also on an error or an interrupt;
 with a scheduler address it connects to an existing cluster instead (whose workers must see the same files: the
 URDFs and, with ``--keep-logs``, the output folder).
 
@@ -25,7 +26,7 @@ from nsppc.sweep.expand import Experiment
 from nsppc.sweep.progress import SweepProgress
 from nsppc.sweep.table import ResultTable, column_value
 
-__all__ = ["Task", "dask_client", "execute"]
+__all__ = ["Task", "dask_client", "execute", "local_cluster"]
 
 #: The function a worker runs: ``(experiment id, config, keep folder or None) -> row``.
 Task = Callable[..., dict[str, Any]]
@@ -35,6 +36,8 @@ _WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THR
 #: Dask settings of the local workers: no statistical profiler (its thread samples every 10 ms and takes the GIL
 #: from the run; see ``benchmarks/SWEEP.md``).
 _WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+#: Where the local scheduler's HTTP server listens: loopback, a port the system chooses.
+_FREE_LOOPBACK_PORT = "127.0.0.1:0"
 
 
 def _distributed() -> Any:
@@ -66,8 +69,32 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
         finally:
             client.close()
         return
+    with local_cluster(workers) as cluster:
+        client = distributed.Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+
+
+@contextmanager
+def local_cluster(workers: int | None = None) -> Iterator[Any]:
+    """A Dask ``LocalCluster`` of single-threaded worker processes on 127.0.0.1, closed on exit.
+
+    Every socket it opens listens on 127.0.0.1 on a port the system chooses free: the scheduler's, each worker's
+    and each nanny's, and the HTTP servers that Dask's scheduler and workers start even without a dashboard
+    (their health and metrics routes; the scheduler's would otherwise take the fixed port 8787, which a second
+    cluster on the machine then finds in use). No dashboard is served.
+
+    Args:
+        workers: Worker processes (default: one per core).
+
+    Raises:
+        NsppcError: The cluster cannot start.
+    """
     import dask.config
 
+    distributed = _distributed()
     try:
         with dask.config.set(_WORKER_CONFIG):  # the worker processes take the config of their start
             cluster = distributed.LocalCluster(
@@ -75,18 +102,17 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
                 threads_per_worker=1,
                 processes=True,
                 host="127.0.0.1",
-                dashboard_address=None,
+                scheduler_port=0,
+                dashboard_address=None,  # no dashboard ...
+                scheduler_kwargs={"dashboard_address": _FREE_LOOPBACK_PORT},  # ... and its HTTP server on a free port
+                worker_dashboard_address=None,  # the workers' HTTP servers: on their host (127.0.0.1), port 0
                 silence_logs=logging.ERROR,
                 env=_WORKER_ENV,
             )
     except (OSError, TimeoutError) as error:
         raise NsppcError(f"cannot start a local Dask cluster: {error}") from None
     try:
-        client = distributed.Client(cluster)
-        try:
-            yield client
-        finally:
-            client.close()
+        yield cluster
     finally:
         cluster.close()
 
