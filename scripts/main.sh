@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# The main job: set up, then run the paper's planar scenario and write its outputs to out/paper.
+# The main job: set up (the locked main set: scripts/setup.sh main), then run the paper's planar scenario and
+# write its outputs to out/paper.   scripts/main.sh [CONFIG [OUT]]
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-bash "$root/scripts/setup.sh"
+venv="${NSPPC_VENV:-$root/.venv}"
+bash "$root/scripts/setup.sh" main
 cd "$root"
-exec "$root/.venv/bin/nsppc" run "${1:-configs/paper_planar_step.yaml}" --out "${2:-out/paper}"
+exec "$venv/bin/nsppc" run "${1:-configs/paper_planar_step.yaml}" --out "${2:-out/paper}"
