@@ -1,6 +1,6 @@
 """Throughput of ``nsppc sweep`` on this machine (issue 18): a 40-run sweep of the paper scenario.
 
-Runs the same 40 experiments (``configs/paper_planar_step.yaml``, ``controller.k1`` × ``simulation.plant_mass_scale``,
+Runs the same 40 experiments (``configs/paper_planar_step.yaml``, ``controller.k1`` × ``simulation.plant.mass_scale``,
 8 × 5) three ways and prints a Markdown table for ``benchmarks/SWEEP.md``:
 
 * a plain loop in this process over the task function (:func:`nsppc.sweep.task.run_task`: build, simulate,
@@ -43,7 +43,7 @@ def write_spec(folder: Path, duration: float | None) -> Path:
     (folder / "base.yaml").write_text(yaml.safe_dump(base))
     spec = folder / "sweep.yaml"
     spec.write_text(
-        yaml.safe_dump({"base": "base.yaml", "grid": {"controller.k1": K1, "simulation.plant_mass_scale": MASS}})
+        yaml.safe_dump({"base": "base.yaml", "grid": {"controller.k1": K1, "simulation.plant.mass_scale": MASS}})
     )
     return spec
 

@@ -31,5 +31,5 @@ simulation:
   measurement_noise: [1.0e-4, 0.0]   # [rad, rad/s]: on q only; the velocity is estimated from q
   velocity_estimate: {cutoff_hz: 30.0}   # no velocity sensor; the state filter (auto: 4.3 Hz here) estimates v from q
   measurement_delay: 1
-  plant_mass_perturbation: 0.1
+  plant: {mass_perturbation: 0.1}   # each link's mass and inertia x a factor in [0.9, 1.1] (seed)
   seed: 0

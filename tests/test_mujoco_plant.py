@@ -76,14 +76,17 @@ def test_accelerations_agree_with_armature_and_every_kind_of_disturbance(panda: 
         assert np.max(np.abs(stepped[0][0] - stepped[1][0])) < 1e-12
 
 
-def test_scaled_masses_carry_over_and_another_plant_is_refused(panda: Robot) -> None:
+def test_the_joint_inertias_carry_over_and_another_plant_is_refused(panda: Robot) -> None:
     plant = panda.copy(mass_scale=0.8, mass_scales=np.linspace(1.3, 0.7, 7).tolist())
     assert check_agreement(plant, compile_plant(plant), samples=5) < DYNAMICS_TOL
     moved = panda.copy()
     inertia = moved.model.inertias[3]
     moved.model.inertias[3] = pin.Inertia(inertia.mass, inertia.lever + 0.05, inertia.inertia)  # not the URDF's
+    assert check_agreement(moved, compile_plant(moved), samples=5) < DYNAMICS_TOL  # as a payload would move it
+    placed = panda.copy()
+    placed.model.jointPlacements[3] = pin.SE3(np.eye(3), placed.model.jointPlacements[3].translation + 0.05)
     with pytest.raises(SimulationError, match="differs from its Pinocchio plant"):
-        Simulator(moved, 1e-3, engine="mujoco")
+        Simulator(placed, 1e-3, engine="mujoco")  # a joint where the URDF has none
     with pytest.raises(SimulationError, match="choose one of pinocchio, mujoco"):
         Simulator(panda, 1e-3, engine="bullet")  # type: ignore[arg-type]
     with pytest.raises(SimulationError, match="need the mujoco engine"):

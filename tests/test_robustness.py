@@ -185,18 +185,18 @@ def plant_masses(data: dict[str, Any]) -> np.ndarray:
 
 
 def test_config_draws_reproducible_per_link_factors_within_bounds() -> None:
-    first = plant_masses(with_simulation(plant_mass_perturbation=0.2, seed=3))
-    again = plant_masses(with_simulation(plant_mass_perturbation=0.2, seed=3))
-    other = plant_masses(with_simulation(plant_mass_perturbation=0.2, seed=4))
+    first = plant_masses(with_simulation(plant={'mass_perturbation': 0.2}, seed=3))
+    again = plant_masses(with_simulation(plant={'mass_perturbation': 0.2}, seed=3))
+    other = plant_masses(with_simulation(plant={'mass_perturbation': 0.2}, seed=4))
     np.testing.assert_array_equal(first, again)
     assert not np.allclose(first, other)
     assert np.all((first >= 0.8) & (first <= 1.2)) and len(set(first.round(12))) == 3
-    config = parse_config(with_simulation(plant_mass_perturbation=0.2, seed=3), ROOT, "test")
-    np.testing.assert_allclose(first, config.simulation.plant_mass_scales(3))  # type: ignore[attr-defined, arg-type]
-    scaled = plant_masses(with_simulation(plant_mass_perturbation=0.2, seed=3, plant_mass_scale=1.5))
+    config = parse_config(with_simulation(plant={'mass_perturbation': 0.2}, seed=3), ROOT, "test")
+    np.testing.assert_allclose(first, config.simulation.plant.mass_scales(3, 3))
+    scaled = plant_masses(with_simulation(plant={'mass_perturbation': 0.2, 'mass_scale': 1.5}, seed=3))
     np.testing.assert_allclose(scaled, 1.5 * first)
     np.testing.assert_allclose(plant_masses(with_simulation()), 1.0)
-    many = dataclasses.replace(config.simulation, plant_mass_perturbation=0.1).plant_mass_scales(10_000)  # type: ignore[attr-defined]
+    many = dataclasses.replace(config.simulation.plant, mass_perturbation=0.1).mass_scales(10_000, 3)
     assert many is not None and 0.9 <= min(many) < 0.901 and 1.099 < max(many) <= 1.1
 
 
@@ -221,9 +221,11 @@ def test_config_keys_reach_the_simulator() -> None:
         ("measurement_delay", 1.5, r"simulation.measurement_delay: expected an integer, got 1.5"),
         ("seed", -1, r"simulation.seed: must be an integer >= 0"),
         ("seed", "abc", r"simulation.seed: expected an integer"),
-        ("plant_mass_perturbation", 1.0, r"simulation.plant_mass_perturbation: must be in \[0, 1\)"),
-        ("plant_mass_perturbation", -0.1, r"simulation.plant_mass_perturbation: must be in \[0, 1\)"),
-        ("plant_mass_perturbation", "big", r"simulation.plant_mass_perturbation: expected a number"),
+        ("plant", {"mass_perturbation": 1.0}, r"simulation.plant.mass_perturbation: must be in \[0, 1\)"),
+        ("plant", {"mass_perturbation": -0.1}, r"simulation.plant.mass_perturbation: must be in \[0, 1\)"),
+        ("plant", {"mass_perturbation": "big"}, r"simulation.plant.mass_perturbation: expected a number"),
+        ("plant_mass_perturbation", 0.1, r"simulation.plant_mass_perturbation: moved to simulation.plant.mass_pert"),
+        ("plant_mass_scale", 1.2, r"write 'plant: \{mass_scale: 1.2\}' under simulation"),
         ("measurment_noise", [0, 0], r"simulation.measurment_noise: unknown key \(did you mean 'measurement_noise'"),
     ],
 )
@@ -248,8 +250,8 @@ def test_faults_cover_every_family_and_change_only_their_key() -> None:
     def sim(key: str) -> Any:
         return variant_config(scenario, by_key[key], "ppc", 2).simulation
 
-    assert sim("mass_x1.2").plant_mass_scale == 1.2
-    assert (sim("mass_random").plant_mass_perturbation, sim("mass_random").seed) == (0.2, 4)
+    assert sim("mass_x1.2").plant.mass_scale == 1.2
+    assert (sim("mass_random").plant.mass_perturbation, sim("mass_random").seed) == (0.2, 4)
     assert sim("noise_3").measurement_noise == (1e-3, 1e-2)
     assert sim("limits_300").torque_limits == (300.0,) * 3
     assert (sim("dt_5ms").dt, sim("dt_5ms").physics_dt) == (0.005, 0.00025)

@@ -40,7 +40,7 @@ def scheduler() -> Iterator[str]:
 
 
 def test_the_rows_of_a_grid_are_those_of_the_configs_run_one_by_one(tmp_path: Path, scheduler: str) -> None:
-    grid = {"controller.k1": [5.0, 20.0], "simulation.plant_mass_scale": [0.8, 1.2]}
+    grid = {"controller.k1": [5.0, 20.0], "simulation.plant.mass_scale": [0.8, 1.2]}
     file = write_sweep(tmp_path, grid=grid)
     result = run_sweep(file, tmp_path / "out", scheduler=scheduler)
     table = pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()
@@ -48,7 +48,7 @@ def test_the_rows_of_a_grid_are_those_of_the_configs_run_one_by_one(tmp_path: Pa
     base = yaml.safe_load((tmp_path / "base.yaml").read_text())
     for row in table:
         data = set_key(base, "controller.k1", row["controller.k1"])
-        data = set_key(data, "simulation.plant_mass_scale", row["simulation.plant_mass_scale"])
+        data = set_key(data, "simulation.plant.mass_scale", row["simulation.plant.mass_scale"])
         config_file = tmp_path / f"{row['id']}.yaml"
         config_file.write_text(yaml.safe_dump(data))
         record = run_experiment(load_config(config_file), tmp_path / row["id"], plots=False, html=False)

@@ -51,17 +51,17 @@ def test_key_paths_are_written_into_a_copy() -> None:
 def test_a_grid_expands_to_every_combination_with_distinct_stable_ids(tmp_path: Path) -> None:
     file = write_sweep(
         tmp_path,
-        grid={"controller.k1": [5, 10, 20], "simulation.plant_mass_scale": [0.9, 1.1]},
+        grid={"controller.k1": [5, 10, 20], "simulation.plant.mass_scale": [0.9, 1.1]},
         controllers=["ppc", "pid_task"],
     )
     with pytest.raises(SweepSpecError, match=r"controller\.k1: unknown key.*\(with controller pid_task\)"):
         prepare(file)  # k1 is PPC's gain: the PID has none
-    file = write_sweep(tmp_path, grid={"controller.null_frequency": [4.0, 8.0], "simulation.plant_mass_scale": [1, 2]})
+    file = write_sweep(tmp_path, grid={"controller.null_frequency": [4.0, 8.0], "simulation.plant.mass_scale": [1, 2]})
     _, experiments = prepare(file)
     assert [e.values for e in experiments] == [
-        {"controller.null_frequency": a, "simulation.plant_mass_scale": b} for a in (4.0, 8.0) for b in (1, 2)
+        {"controller.null_frequency": a, "simulation.plant.mass_scale": b} for a in (4.0, 8.0) for b in (1, 2)
     ]
-    assert [e.config.simulation.plant_mass_scale for e in experiments] == [1.0, 2.0, 1.0, 2.0]
+    assert [e.config.simulation.plant.mass_scale for e in experiments] == [1.0, 2.0, 1.0, 2.0]
     assert len({e.id for e in experiments}) == 4
     assert [e.id for e in prepare(file)[1]] == [e.id for e in experiments]
     data = {"controller": {"type": "ppc"}}
@@ -87,7 +87,7 @@ def test_random_draws_follow_the_seed_and_stay_in_their_range(tmp_path: Path) ->
 def test_every_bad_key_path_and_value_is_one_line_with_the_loaders_hint(tmp_path: Path) -> None:
     file = write_sweep(
         tmp_path,
-        grid={"controller.k11": [5], "simulation.plant_mass_scale": [-1.0, 1.0]},
+        grid={"controller.k11": [5], "simulation.plant.mass_scale": [-1.0, 1.0]},
         random={"funnel.decay": {"uniform": [3.0, 1.0]}},
         samples=2,
         controllers=["ppc", "pid_tsk"],
@@ -96,11 +96,11 @@ def test_every_bad_key_path_and_value_is_one_line_with_the_loaders_hint(tmp_path
     with pytest.raises(SweepSpecError) as structural:
         load_spec(file)
     assert [line.split(":")[0] for line in structural.value.lines] == ["extra", "random.funnel.decay.uniform"]
-    file = write_sweep(tmp_path, grid={"controller.k11": [5], "simulation.plant_mass_scale": [-1.0, 1.0]})
+    file = write_sweep(tmp_path, grid={"controller.k11": [5], "simulation.plant.mass_scale": [-1.0, 1.0]})
     with pytest.raises(SweepSpecError) as bad:
         prepare(file)
     assert bad.value.lines[0].startswith("controller.k11: unknown key (did you mean 'k1'?)")
-    assert bad.value.lines[1] == "simulation.plant_mass_scale: must be > 0 [-], got -1.0"
+    assert bad.value.lines[1] == "simulation.plant.mass_scale: must be > 0 [-], got -1.0"
     assert len(bad.value.lines) == 2
 
 

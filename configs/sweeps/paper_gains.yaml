@@ -4,4 +4,4 @@
 base: ../paper_planar_step.yaml
 grid:
   controller.k1: [5, 10, 20, 40]
-  simulation.plant_mass_scale: [0.8, 0.9, 1.0, 1.1, 1.2]
+  simulation.plant.mass_scale: [0.8, 0.9, 1.0, 1.1, 1.2]

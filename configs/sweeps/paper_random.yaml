@@ -5,7 +5,7 @@ base: ../paper_planar_step.yaml
 random:
   funnel.decay: {uniform: [1.0, 4.0]}
   controller.null_frequency: {choice: [2.0, 4.0, 8.0]}
-  simulation.plant_mass_scale: {uniform: [0.8, 1.2]}
+  simulation.plant.mass_scale: {uniform: [0.8, 1.2]}
 samples: 8
 seed: 1
 controllers: [ppc, pid_task]

@@ -31,6 +31,7 @@ from nsppc.model.configuration import as_configuration
 from nsppc.model.robot import Robot, as_task
 from nsppc.model.span import check_task_span
 from nsppc.outdir import prepare_output_dir, remove_run_outputs
+from nsppc.plant import build_plant, model_armature
 from nsppc.scenario_checks import check_reachable, check_rho0
 from nsppc.sim.contacts import contact_json
 from nsppc.sim.disturbances import Disturbance, JointTorque, PointForce, Window, Windows
@@ -92,14 +93,16 @@ class RunResult:
 
 
 def build_robot(config: ExperimentConfig) -> Robot:
-    """The robot of a configuration (the controller's nominal model)."""
+    """The robot of a configuration (the controller's nominal model, with ``robot.armature``)."""
     rc = config.robot
     task = as_task(rc.task)
     if rc.urdf is not None:
         assert rc.ee_frame is not None
-        return Robot.from_urdf(rc.urdf, rc.ee_frame, task, rc.locked_joints or (), rc.gravity)
-    assert rc.example is not None
-    return Robot.from_example(rc.example, rc.ee_frame, task, rc.locked_joints, rc.gravity)
+        robot = Robot.from_urdf(rc.urdf, rc.ee_frame, task, rc.locked_joints or (), rc.gravity)
+    else:
+        assert rc.example is not None
+        robot = Robot.from_example(rc.example, rc.ee_frame, task, rc.locked_joints, rc.gravity)
+    return model_armature(config, robot)
 
 
 def _initial_configuration(config: ExperimentConfig, robot: Robot) -> FloatArray:
@@ -198,7 +201,7 @@ def build_scenario(config: ExperimentConfig) -> Scenario:
     controller = with_state_filter(config, robot, controller)  # on a noisy measurement, by default
 
     sc = config.simulation
-    plant = robot.copy(sc.plant_mass_scale, sc.plant_mass_scales(robot.model.njoints - 1))
+    plant, losses = build_plant(config, robot)
     disturbances = _disturbances(config, plan, robot.nv)
     limits: Any = np.array(sc.torque_limits) if isinstance(sc.torque_limits, tuple) else sc.torque_limits
     try:
@@ -218,6 +221,7 @@ def build_scenario(config: ExperimentConfig) -> Scenario:
             joint_limits=sc.joint_limits,  # type: ignore[arg-type]
             torque_rate_limit=rate_limits(config, robot.nv),
             velocity_cutoff_hz=sc.velocity_cutoff_hz,
+            joint_losses=losses,
         )
     except NsppcError as error:
         raise ConfigError(f"simulation/disturbances: {error}") from None

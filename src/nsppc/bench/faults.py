@@ -91,6 +91,11 @@ def _simulation(config: ExperimentConfig, **changes: Any) -> ExperimentConfig:
     return dataclasses.replace(config, simulation=dataclasses.replace(config.simulation, **changes))
 
 
+def _plant(config: ExperimentConfig, **changes: Any) -> ExperimentConfig:
+    """The config with fields of its ``simulation.plant`` section replaced."""
+    return _simulation(config, plant=dataclasses.replace(config.simulation.plant, **changes))
+
+
 def _saturated(config: ExperimentConfig, limits: TorqueLimit) -> ExperimentConfig:
     """The config with these torque limits, its funnel adapted to them (``funnel.adapt_to_limits``, issue 15)."""
     return dataclasses.replace(_simulation(config, torque_limits=limits), adapt_to_limits=True)
@@ -136,7 +141,7 @@ def faults(scenario: RobustnessScenario, seed: int = DEFAULT_SEED) -> tuple[Faul
                 "model",
                 f"mass_x{_number(scale)}",
                 f"masses ×{_number(scale)}",
-                functools.partial(_simulation, plant_mass_scale=scale),
+                functools.partial(_plant, mass_scale=scale),
             )
         )
     out.append(
@@ -144,7 +149,7 @@ def faults(scenario: RobustnessScenario, seed: int = DEFAULT_SEED) -> tuple[Faul
             "model",
             "mass_random",
             f"per link ±{MASS_PERTURBATION * 100:g} % (seed {seed})",
-            functools.partial(_simulation, plant_mass_perturbation=MASS_PERTURBATION, seed=seed),
+            lambda config: _simulation(_plant(config, mass_perturbation=MASS_PERTURBATION), seed=seed),
         )
     )
     for i, (sigma_q, sigma_v) in enumerate(NOISE_LEVELS):

@@ -117,9 +117,9 @@ def _controller_saturated(folder: Path) -> int | None:
 
 def _mass_factors(scenario: RobustnessScenario, seed: int) -> list[float] | None:
     config = load_config(scenario.path)
-    simulation = dataclasses.replace(config.simulation, plant_mass_perturbation=MASS_PERTURBATION, seed=seed)
+    plant = dataclasses.replace(config.simulation.plant, mass_perturbation=MASS_PERTURBATION)
     robot = build_robot(config)
-    drawn = simulation.plant_mass_scales(robot.model.njoints - 1)
+    drawn = plant.mass_scales(robot.model.njoints - 1, seed)
     return None if drawn is None else list(drawn)
 
 

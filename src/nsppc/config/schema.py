@@ -11,8 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from nsppc.config.plant import PlantConfig
 from nsppc.control.funnel import FunnelSpec
 from nsppc.control.state_filter import auto_bandwidth
 from nsppc.errors import ConfigError
@@ -43,6 +42,8 @@ class RobotConfig:
         q0: Initial configuration [rad]; ``None`` solves it by IK from ``x0``.
         x0: Initial task position [m], solved by IK from ``q_guess`` when ``q0`` is not given.
         q_guess: Start of the IK for ``x0`` and the set points [rad]; default: the neutral configuration.
+        armature: Rotor inertia the controller's model adds to each joint [kg m²] (a number, one per joint, or
+            ``"plant"``: the plant's ``simulation.plant.armature``), as a datasheet gives it; 0 by default.
     """
 
     urdf: Path | None = None
@@ -54,6 +55,7 @@ class RobotConfig:
     q0: tuple[float, ...] | None = None
     x0: tuple[float, ...] | None = None
     q_guess: tuple[float, ...] | None = None
+    armature: float | tuple[float, ...] | str = 0.0
 
 
 @dataclass(frozen=True)
@@ -125,14 +127,13 @@ class SimulationConfig:
             applied torque changes by at most ``rate · dt`` per control period.
         joint_limits: ``"report"`` (the margin to the URDF's position limits is logged and measured) or
             ``"enforce"`` (also hard stops at the limits after each physics step; :mod:`nsppc.sim.joint_limits`).
-        plant_mass_scale: Factor on the plant's link masses and inertias (the controller keeps the nominal model).
-        plant_mass_perturbation: Half-width ``p`` ∈ [0, 1) of the random per-link factors: each joint body's
-            mass and inertia is further scaled by a factor drawn uniformly in ``[1 − p, 1 + p]`` (from ``seed``).
+        plant: How the simulated arm differs from the controller's model (``simulation.plant``: rotor inertia,
+            joint damping and friction, a payload, link mass factors); the default is the model itself.
         max_speed: Joint speed beyond which the run is declared diverged [rad/s].
         measurement_noise: Standard deviations ``(σ_q, σ_v)`` of the Gaussian noise on the measured
             configuration [rad] and velocity [rad/s] that the controller is given.
         measurement_delay: Delay of the measurement given to the controller [control steps].
-        seed: Seed of the measurement noise and of the per-link mass factors (>= 0).
+        seed: Seed of the measurement noise and of the plant's per-link mass factors (>= 0).
         velocity_cutoff_hz: ``velocity_estimate.cutoff_hz``: the controller is given the velocity estimated from
             the measured configurations by a low-pass filtered difference with this cutoff [Hz]
             (:class:`nsppc.control.velocity.VelocityEstimator`); ``None``: the measured velocity.
@@ -148,9 +149,8 @@ class SimulationConfig:
     duration: float | None = None
     torque_limits: str | tuple[float, ...] | None = None
     joint_limits: str = "report"
-    plant_mass_scale: float = 1.0
+    plant: PlantConfig = field(default_factory=PlantConfig)
     max_speed: float = 1e3
-    plant_mass_perturbation: float = 0.0
     measurement_noise: tuple[float, float] = (0.0, 0.0)
     measurement_delay: int = 0
     seed: int = 0
@@ -181,30 +181,6 @@ class SimulationConfig:
         if self.state_filter == "auto":
             return auto_bandwidth(self.measurement_noise[0]) if any(x > 0 for x in self.measurement_noise) else None
         return None if self.state_filter == "none" else float(self.state_filter)
-
-    def plant_mass_scales(self, bodies: int) -> tuple[float, ...] | None:
-        """The random per-link factors of the plant's masses and inertias, or ``None`` without a perturbation.
-
-        The factors are drawn uniformly in ``[1 − p, 1 + p]`` (``p`` = :attr:`plant_mass_perturbation`) from a
-        generator seeded by :attr:`seed` on a stream of its own (``SeedSequence(seed, spawn_key=(1,))``), so
-        they do not depend on the measurement noise and are the same for every run with the same seed. They
-        apply on top of :attr:`plant_mass_scale`.
-
-        Args:
-            bodies: Number of joint bodies (``model.njoints − 1``).
-
-        Returns:
-            One factor per joint body [-], or ``None`` when ``plant_mass_perturbation`` is 0.
-        """
-        p = self.plant_mass_perturbation
-        if p == 0.0:
-            return None
-        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(_MASS_STREAM,)))
-        return tuple(float(f) for f in rng.uniform(1.0 - p, 1.0 + p, size=bodies))
-
-
-#: Spawn key of the random stream that draws the per-link mass factors (the noise uses the seed itself).
-_MASS_STREAM = 1
 
 
 @dataclass(frozen=True)

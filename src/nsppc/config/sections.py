@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from nsppc.config.plant import joint_values, parse_plant
 from nsppc.config.schema import ControllerConfig, DisturbanceConfig, ReferenceConfig, RobotConfig, SimulationConfig
 from nsppc.config.values import Section, choice, convert, count, parse_dataclass, positive, show, vector
 from nsppc.control.funnel import FunnelSpec
@@ -68,6 +69,7 @@ def parse_robot(data: object, base: Path) -> RobotConfig:
         q0=vector(s, "q0"),
         x0=vector(s, "x0"),
         q_guess=vector(s, "q_guess"),
+        armature=_armature(s),
     )
     if config.urdf is not None and config.ee_frame is None:
         raise ConfigError("robot.ee_frame: required with 'urdf' (the end-effector frame's name)")
@@ -77,8 +79,13 @@ def parse_robot(data: object, base: Path) -> RobotConfig:
         values = getattr(config, key)
         if values is not None and not all(math.isfinite(x) for x in values):
             raise ConfigError(f"robot.{key}: not finite: {list(values)} (every value must be a finite number)")
-    s.finish(["urdf", "example", "ee_frame", "task", "locked_joints", "gravity", "q0", "x0", "q_guess"])
+    s.finish(["urdf", "example", "ee_frame", "task", "locked_joints", "gravity", "q0", "x0", "q_guess", "armature"])
     return config
+
+
+def _armature(s: Section) -> float | tuple[float, ...] | str:
+    """``robot.armature``: ``plant``, or a per-joint quantity as ``simulation.plant``'s are read."""
+    return "plant" if s.raw("armature", 0.0) == "plant" else joint_values(s, "armature")
 
 
 def parse_controller(data: object) -> ControllerConfig:
@@ -244,8 +251,8 @@ def parse_simulation(data: object) -> SimulationConfig:
 
     Raises:
         ConfigError: A step or duration that is not > 0, an unknown integrator, engine or joint-limit mode (the
-            message lists the choices), bad torque or torque-rate limits, a bad velocity estimate, a mass perturbation
-            outside [0, 1), or noise levels that are not two finite numbers >= 0.
+            message lists the choices), bad torque or torque-rate limits, a bad velocity estimate, a bad ``plant``
+            (:func:`~nsppc.config.plant.parse_plant`), or noise levels that are not two finite numbers >= 0.
     """
     s = Section(data, "simulation")
     dt = positive(s, "dt", 1e-3, "[s]")
@@ -266,9 +273,7 @@ def parse_simulation(data: object) -> SimulationConfig:
         if any(not (v > 0) for v in values):
             raise ConfigError(f"simulation.torque_limits: limits must be > 0 [N m], got {list(values)}")
         limits = values
-    perturbation = float(s.take("plant_mass_perturbation", float, 0.0))
-    if not 0.0 <= perturbation < 1.0:
-        raise ConfigError(f"simulation.plant_mass_perturbation: must be in [0, 1) [-], got {perturbation}")
+    plant = parse_plant(s.raw("plant", None), s)
     noise = s.take("measurement_noise", tuple[float, ...], (0.0, 0.0))
     if len(noise) != 2:
         raise ConfigError(
@@ -284,9 +289,8 @@ def parse_simulation(data: object) -> SimulationConfig:
         duration=duration,
         torque_limits=limits,
         joint_limits=choice(s, "joint_limits", JOINT_LIMIT_MODES, "report"),
-        plant_mass_scale=positive(s, "plant_mass_scale", 1.0, "[-]"),
+        plant=plant,
         max_speed=positive(s, "max_speed", 1e3, "[rad/s]"),
-        plant_mass_perturbation=perturbation,
         measurement_noise=(float(noise[0]), float(noise[1])),
         measurement_delay=count(s, "measurement_delay", "[control steps]"),
         seed=count(s, "seed", "[-]"),
@@ -377,8 +381,7 @@ _SIMULATION_KEYS = [
     "duration",
     "torque_limits",
     "joint_limits",
-    "plant_mass_scale",
-    "plant_mass_perturbation",
+    "plant",
     "max_speed",
     "measurement_noise",
     "measurement_delay",

@@ -14,6 +14,7 @@ from nsppc.errors import SimulationError
 from nsppc.model.robot import Robot
 from nsppc.sim.disturbances import BoundDisturbances
 from nsppc.sim.integrators import Physics
+from nsppc.sim.joint_losses import JointLosses
 from nsppc.sim.obstacles import Obstacle, check_obstacles
 
 if TYPE_CHECKING:
@@ -50,10 +51,12 @@ def make_physics(
     disturbances: BoundDisturbances,
     obstacles: Sequence[Obstacle] = (),
     vector_space: bool = True,
+    losses: JointLosses | None = None,
 ) -> Physics | MujocoPhysics:
     """The physics of one control period of ``plant`` on ``engine`` (arguments as :class:`Physics` takes them).
 
-    ``vector_space`` is :class:`Physics`'s (the MuJoCo plant takes 1-DOF revolute or prismatic joints only).
+    ``vector_space`` is :class:`Physics`'s (the MuJoCo plant takes 1-DOF revolute or prismatic joints only);
+    ``losses`` are the joints' damping and friction (:mod:`nsppc.sim.joint_losses`), on either engine.
 
     Raises:
         SimulationError: The MuJoCo plant cannot be built (see :class:`~nsppc.sim.mujoco_plant.MujocoPhysics`).
@@ -61,5 +64,5 @@ def make_physics(
     if engine == "mujoco":
         from nsppc.sim.mujoco_plant import MujocoPhysics
 
-        return MujocoPhysics(plant, integrator, h, substeps, max_speed, disturbances, obstacles)
-    return Physics(plant.model, plant.data, integrator, h, substeps, max_speed, disturbances, vector_space)
+        return MujocoPhysics(plant, integrator, h, substeps, max_speed, disturbances, obstacles, losses)
+    return Physics(plant.model, plant.data, integrator, h, substeps, max_speed, disturbances, vector_space, losses)

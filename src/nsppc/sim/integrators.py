@@ -26,6 +26,7 @@ import pinocchio as pin
 from nsppc.control.linalg import kernel
 from nsppc.errors import SimulationError
 from nsppc.sim.disturbances import BoundDisturbances
+from nsppc.sim.joint_losses import JointLosses
 
 __all__ = ["Period", "Physics", "check_max_speed", "check_steps", "divergence", "state_code"]
 
@@ -213,6 +214,7 @@ class Physics:
         max_speed: float,
         disturbances: BoundDisturbances,
         vector_space: bool,
+        losses: JointLosses | None = None,
     ) -> None:
         """Bind the physics.
 
@@ -226,19 +228,21 @@ class Physics:
             max_speed: Largest joint speed of a valid state [rad/s or m/s].
             disturbances: The disturbances, bound to ``model``.
             vector_space: Whether the configuration space is a vector space (``pin.integrate`` is ``q + dq``).
+            losses: The joints' damping and friction (:mod:`nsppc.sim.joint_losses`), or ``None``.
         """
         self.model, self.data, self.start_data = model, data, model.createData()
         self.integrator, self.h, self.substeps, self.max_speed = integrator, h, substeps, max_speed
         self.vector_space = vector_space
         self._disturbances = disturbances
+        self._losses = None if losses is None else losses.check(model.nv).torque_function(model, h)
         self._stages = np.empty((9, model.nv))  # q, v, q₂, v₂, q₃, v₃, q₄, v₄, Σ w a (see _rk4_stage)
         self._accelerate = self._acceleration(data)
         self.period: Period = self._rk4() if integrator == "rk4" else self._euler()
 
     def _acceleration(self, data: pin.Data) -> _Acceleration:
         """``(q, v, tau, t) -> q̈`` on ``data`` for a torque ``tau`` [N m] net of the joint-torque disturbance."""
-        model, aba, world = self.model, pin.aba, _WORLD
-        if not self._disturbances.has_forces:
+        model, aba, world, losses = self.model, pin.aba, _WORLD, self._losses
+        if not self._disturbances.has_forces and losses is None:
 
             def acceleration(q: FloatArray, v: FloatArray, tau: FloatArray, t: float) -> FloatArray:
                 return aba(model, data, q, v, tau, world)
@@ -247,6 +251,8 @@ class Physics:
         external_forces = self._disturbances.point_force_terms(model, data).external_forces
 
         def forced(q: FloatArray, v: FloatArray, tau: FloatArray, t: float) -> FloatArray:
+            if losses is not None:
+                tau = tau + losses(v)  # the joints' damping and friction: τ_loss(q̇)
             fext = external_forces(q, t)
             return aba(model, data, q, v, tau, world) if fext is None else aba(model, data, q, v, tau, fext, world)
 

@@ -7,13 +7,15 @@ The model is made to match what the Pinocchio model simulates:
   Pinocchio's neutral position of a revolute or prismatic joint;
 * every link stays a body (``fusestatic`` off), so that a link's frame, a point force on it and a contact with it
   are read on the body of the same name; the joint of each body is at the body's origin, as in Pinocchio;
-* the rotor armature is the Pinocchio model's (``model.armature``; example-robot-data's loader adds some that the
-  URDF does not carry), joint damping, friction and limits are off, gravity is the Pinocchio model's;
+* the rotor armature is the Pinocchio model's (``model.armature``: example-robot-data's loader or
+  ``simulation.plant.armature`` adds some that the URDF does not carry), joint damping and friction are the plant's
+  (:class:`~nsppc.sim.joint_losses.JointLosses`, as MuJoCo's ``damping`` and ``frictionloss``; off without), joint
+  limits are off, gravity is the Pinocchio model's;
 * the URDF's visual and collision geometry is dropped (MuJoCo cannot read every mesh format); contact geometry is
   added only for declared obstacles (:mod:`nsppc.sim.obstacles`), otherwise contact is disabled;
-* a plant whose masses were scaled after loading (``Robot.copy(mass_scale=..., mass_scales=...)``: each joint
-  body's mass and rotational inertia times a factor, centre of mass kept) gets the same factor on every link that
-  the joint body merges, which scales the merged body the same way (:func:`mass_factors`).
+* each joint's body takes the inertia of the Pinocchio model's joint body (``model.inertias``: the links that the
+  joint moves rigidly, merged, with any change made after loading: masses scaled, a payload added), and the links
+  welded to it keep no mass of their own (:func:`set_joint_inertias`).
 
 :func:`check_agreement` then compares the joint-space inertia matrices of both models at a few configurations and
 refuses a plant that differs in any other way.
@@ -32,9 +34,12 @@ import pinocchio as pin
 
 from nsppc.errors import SimulationError
 from nsppc.model.robot import Robot
+from nsppc.sim.joint_losses import JointLosses
 from nsppc.sim.obstacles import Obstacle, check_obstacles
 
-__all__ = ["MOVABLE", "check_agreement", "compile_plant", "joint_bodies", "plant_spec", "urdf_path"]
+__all__ = [
+    "MOVABLE", "check_agreement", "compile_plant", "joint_bodies", "plant_spec", "set_joint_inertias", "urdf_path"
+]
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 #: URDF joint types that move (the rest are ``fixed``).
@@ -102,8 +107,10 @@ def _urdf_text(path: Path, model: pin.Model, collision: bool) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def plant_spec(robot: Robot, obstacles: Sequence[Obstacle] = ()) -> mujoco.MjSpec:
+def plant_spec(robot: Robot, obstacles: Sequence[Obstacle] = (), losses: JointLosses | None = None) -> mujoco.MjSpec:
     """The MuJoCo spec of a robot's plant, with its obstacles (checked) and the arm's collision geometry if any.
+
+    ``losses`` become the joints' ``damping`` and ``frictionloss`` (MuJoCo's default soft friction constraint).
 
     Raises:
         SimulationError: The robot has a joint that is not revolute or prismatic with one coordinate, or its
@@ -133,11 +140,17 @@ def plant_spec(robot: Robot, obstacles: Sequence[Obstacle] = ()) -> mujoco.MjSpe
             f"Pinocchio {names}"
         )
     armature = np.asarray(model.armature, dtype=float)
+    damping = np.zeros(model.nv) if losses is None else np.asarray(losses.damping, dtype=float)
+    friction = np.zeros(model.nv) if losses is None else np.asarray(losses.friction, dtype=float)
     for index, joint in enumerate(spec.joints):
         joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
-        joint.damping = np.zeros(3)
-        joint.frictionloss = 0.0
+        joint.damping = np.array([damping[index], 0.0, 0.0])
+        joint.frictionloss = float(friction[index])
         joint.armature = float(armature[index])
+    if np.any(damping > 0.0):
+        spec.option.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_DAMPER)
+    if np.any(friction > 0.0):
+        spec.option.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_FRICTIONLOSS)
     if obstacles:
         _add_obstacles(spec, obstacles)
     return spec
@@ -194,16 +207,18 @@ def check_agreement(robot: Robot, mj_model: mujoco.MjModel, samples: int = 3) ->
     if worst > _AGREEMENT:
         raise SimulationError(
             f"the MuJoCo model of {robot.name} differs from its Pinocchio plant (M(q) by {worst:.2g} relative): the "
-            "mujoco engine simulates the URDF's links, with their masses scaled at most"
+            "mujoco engine simulates the URDF's joints with the Pinocchio model's joint inertias"
         )
     return worst
 
 
-def mass_factors(mj_model: mujoco.MjModel, model: pin.Model) -> FloatArray:
-    """Per MuJoCo body, the Pinocchio joint body's mass over the URDF mass of the links it merges [-].
+def set_joint_inertias(spec: mujoco.MjSpec, mj_model: mujoco.MjModel, model: pin.Model) -> None:
+    """Give each joint's body in ``spec`` the inertia of the Pinocchio joint body, and its welded links none.
 
-    A body belongs to the joint of its nearest ancestor (itself included) that has one; the bodies fixed to the
-    world, and joint bodies without mass, get 1.
+    A MuJoCo body belongs to the joint of its nearest ancestor (itself included) that has one; the body that holds
+    joint ``j`` (at the joint's origin, as in Pinocchio) gets ``model.inertias[j]`` (mass, centre of mass and
+    rotational inertia about it, in the joint's frame); the bodies welded to it keep their geometry but no mass.
+    Bodies fixed to the world keep theirs (they do not enter ``M(q)``). ``mj_model`` is ``spec`` compiled.
     """
     owner = np.zeros(mj_model.nbody, dtype=int)  # the Pinocchio joint of each body (0: fixed to the world)
     for body in range(1, mj_model.nbody):
@@ -211,13 +226,19 @@ def mass_factors(mj_model: mujoco.MjModel, model: pin.Model) -> FloatArray:
             owner[body] = model.getJointId(mj_model.joint(int(mj_model.body_jntadr[body])).name)
         else:
             owner[body] = owner[int(mj_model.body_parentid[body])]
-    factors = np.ones(mj_model.nbody)
-    for joint in range(1, model.njoints):
-        bodies = owner == joint
-        urdf_mass = float(np.sum(mj_model.body_mass[bodies]))
-        if urdf_mass > 0.0:
-            factors[bodies] = model.inertias[joint].mass / urdf_mass
-    return factors
+    for body in range(1, mj_model.nbody):
+        if owner[body] == 0:
+            continue
+        link = spec.body(mj_model.body(body).name)
+        if not mj_model.body_jntnum[body]:
+            link.mass, link.ipos, link.inertia = 0.0, np.zeros(3), np.zeros(3)
+            link.fullinertia = np.full(6, np.nan)  # unset: the diagonal inertia (zero) is used
+            continue
+        inertia = model.inertias[int(owner[body])]
+        I_c = np.asarray(inertia.inertia, dtype=float)  # about the centre of mass, in the joint's frame [kg m²]
+        link.mass = float(inertia.mass)
+        link.ipos = np.asarray(inertia.lever, dtype=float)
+        link.fullinertia = np.array([I_c[0, 0], I_c[1, 1], I_c[2, 2], I_c[0, 1], I_c[0, 2], I_c[1, 2]])
 
 
 def _compile(spec: mujoco.MjSpec, name: str) -> mujoco.MjModel:
@@ -227,23 +248,16 @@ def _compile(spec: mujoco.MjSpec, name: str) -> mujoco.MjModel:
         raise SimulationError(f"MuJoCo could not compile the plant of {name}: {error}") from error
 
 
-def compile_plant(robot: Robot, obstacles: Sequence[Obstacle] = ()) -> mujoco.MjModel:
-    """Compile a robot's plant with its obstacles (:func:`plant_spec`), its links' masses scaled as the plant's.
+def compile_plant(
+    robot: Robot, obstacles: Sequence[Obstacle] = (), losses: JointLosses | None = None
+) -> mujoco.MjModel:
+    """Compile a robot's plant with its obstacles and joint losses (:func:`plant_spec`), with its joint inertias.
 
     Raises:
         SimulationError: MuJoCo cannot compile it, or it does not agree with the Pinocchio model.
     """
-    spec = plant_spec(robot, check_obstacles(obstacles))
+    spec = plant_spec(robot, check_obstacles(obstacles), losses)
+    set_joint_inertias(spec, _compile(spec, robot.name), robot.model)
     mj_model = _compile(spec, robot.name)
-    factors = mass_factors(mj_model, robot.model)
-    if np.any(np.abs(factors - 1.0) > 1e-15):
-        for body in range(1, mj_model.nbody):
-            link = spec.body(mj_model.body(body).name)
-            link.mass *= factors[body]
-            if np.all(np.isfinite(link.fullinertia)):
-                link.fullinertia = link.fullinertia * factors[body]
-            else:
-                link.inertia = link.inertia * factors[body]
-        mj_model = _compile(spec, robot.name)
     check_agreement(robot, mj_model)
     return mj_model

@@ -30,6 +30,7 @@ from nsppc.control.linalg import kernel
 from nsppc.model.robot import Robot
 from nsppc.sim.disturbances import BoundDisturbances
 from nsppc.sim.integrators import Period, _euler_step, _rk4_combine, _rk4_stage, _rk4_start
+from nsppc.sim.joint_losses import JointLosses
 from nsppc.sim.mujoco_model import compile_plant, joint_bodies
 from nsppc.sim.obstacles import Obstacle
 
@@ -88,6 +89,7 @@ class MujocoPhysics:
         max_speed: float,
         disturbances: BoundDisturbances,
         obstacles: Sequence[Obstacle] = (),
+        losses: JointLosses | None = None,
     ) -> None:
         """Build the MuJoCo plant and bind the physics.
 
@@ -99,13 +101,14 @@ class MujocoPhysics:
             max_speed: Largest joint speed of a valid state [rad/s or m/s].
             disturbances: The disturbances, bound to ``plant``.
             obstacles: Fixed obstacles the arm's body collides with (:func:`~nsppc.sim.obstacles.check_obstacles`).
+            losses: The joints' damping and friction (MuJoCo's ``damping`` and ``frictionloss``), or ``None``.
 
         Raises:
             SimulationError: The plant cannot be built from its URDF, or does not agree with its Pinocchio model.
         """
         self.model = plant.model
         self.start_data = plant.model.createData()
-        self.mj_model = compile_plant(plant, obstacles)
+        self.mj_model = compile_plant(plant, obstacles, None if losses is None else losses.check(plant.nv))
         self.mj_data = mujoco.MjData(self.mj_model)
         self.integrator, self.h, self.substeps, self.max_speed = integrator, h, substeps, max_speed
         self._disturbances = disturbances

@@ -34,6 +34,7 @@ from nsppc.sim.disturbances import BoundDisturbances, Disturbance, bind_disturba
 from nsppc.sim.engines import EngineName, check_engine, make_physics
 from nsppc.sim.integrators import check_max_speed, check_steps, divergence
 from nsppc.sim.joint_limits import HardStops, JointLimitMode, check_joint_limits
+from nsppc.sim.joint_losses import JointLosses
 from nsppc.sim.measurement import Measurement, check_count, check_cutoff, check_noise
 from nsppc.sim.obstacles import Obstacle
 from nsppc.sim.recorder import Recorder
@@ -53,10 +54,8 @@ _PROGRESS_REPORTS = 100
 class Simulator:
     """Simulates a robot arm under a controller, with disturbances and torque limits.
 
-    The simulator keeps its own copy of the plant (model and data), so the controller's robot and the plant
-    can differ (a controller built on a nominal model, a plant with scaled masses) and the simulator never
-    disturbs the data of the robot it was given. The settings below are fixed at construction (setting one raises
-    ``AttributeError``): the physics is bound to them once.
+    It keeps its own copy of the plant, which may differ from the controller's robot, and never touches the data of
+    the robot it was given. The settings below are fixed at construction (setting one raises ``AttributeError``).
 
     Attributes:
         plant: The simulator's private copy of the robot.
@@ -73,11 +72,11 @@ class Simulator:
         torque_rate_limit: Per-joint torque-rate limits ``(nv,)`` [N m/s] (``inf``: none), or ``None``.
         joint_limits: ``"report"`` or ``"enforce"``: the plant's position limits (:mod:`~nsppc.sim.joint_limits`).
         max_speed: A run stops with :class:`SimulationDiverged` when any ``|v_i|`` exceeds this [rad/s or m/s].
-        measurement_noise: Standard deviations ``(σ_q, σ_v)`` of the Gaussian noise on the measured
-            configuration [rad] and velocity [rad/s] given to the controller.
+        measurement_noise: ``(σ_q, σ_v)`` of the noise on the measured ``q`` [rad] and ``v`` [rad/s].
         measurement_delay: Delay of the measurement [control steps].
         seed: Seed of the noise generator (each run starts a new ``numpy.random.Generator`` from it).
         velocity_cutoff_hz: Cutoff of the velocity estimator the controller's velocity comes from [Hz], or ``None``.
+        joint_losses: The plant's joint damping and friction, or ``None``.
     """
 
     def __init__(
@@ -97,6 +96,7 @@ class Simulator:
         joint_limits: JointLimitMode = "report",
         torque_rate_limit: RateLimitSpec = None,
         velocity_cutoff_hz: float | None = None,
+        joint_losses: JointLosses | None = None,
     ) -> None:
         """Set up a simulation.
 
@@ -127,6 +127,7 @@ class Simulator:
                 applied at the previous control step (not at the first step, which has none; not in :meth:`step`).
             velocity_cutoff_hz: ``None`` or the cutoff [Hz] of a :class:`~nsppc.control.velocity.VelocityEstimator` on
                 the measured configurations, whose estimate the controller is given (from ``v0``) instead of ``v``.
+            joint_losses: The plant's joint damping and friction (:mod:`~nsppc.sim.joint_losses`), or ``None``.
 
         Raises:
             SimulationError: A step size is not positive and finite, ``physics_dt`` does not divide ``dt``,
@@ -150,20 +151,20 @@ class Simulator:
         self.torque_limits, self._limits_name = check_torque_limits(self.plant, torque_limits)
         self.torque_rate_limit = check_torque_rate_limit(self.plant, torque_rate_limit)
         self.velocity_cutoff_hz = check_cutoff(velocity_cutoff_hz, self.dt)
+        self.joint_losses = None if joint_losses is None else joint_losses.check(self.plant.nv)
         self._vector_space = self.plant.is_vector_space
         self.max_speed = check_max_speed(max_speed)
         self.measurement_noise = check_noise(measurement_noise)
         self.measurement_delay = check_count(measurement_delay, "measurement_delay", "[control steps]")
         self.seed = check_count(seed, "seed", "")
-        self._nv = int(self.model.nv)
-        self._nq = int(self.model.nq)
+        self._nv, self._nq = int(self.model.nv), int(self.model.nq)
         self._bind()
 
     #: The settings, fixed at construction: the physics is bound to them (:meth:`_bind`).
     _SETTINGS = frozenset(
         ("plant", "model", "data", "dt", "physics_dt", "substeps", "integrator", "engine", "obstacles",
          "disturbances", "torque_limits", "joint_limits", "max_speed", "measurement_noise", "measurement_delay",
-         "seed", "torque_rate_limit", "velocity_cutoff_hz")
+         "seed", "torque_rate_limit", "velocity_cutoff_hz", "joint_losses")
     )  # fmt: skip
     #: What :meth:`_bind` derives from the settings (not copied: remade for a copy).
     _DERIVED = ("_physics", "_frame_point", "_log_forces", "_limits", "_rate_steps", "_stops")
@@ -192,7 +193,7 @@ class Simulator:
         self._stops = HardStops(self.plant.joint_limits, self.joint_limits)
         self._physics = self._stops.bind(
             lambda substeps: make_physics(self.engine, self.plant, self.integrator, self._h, substeps, self.max_speed,
-                                          self.disturbances, self.obstacles, self._vector_space),
+                                          self.disturbances, self.obstacles, self._vector_space, self.joint_losses),
             self.substeps,
         )  # fmt: skip
         parent = self._physics.start_data.oMi[self.model.frames[self.plant.frame_id].parentJoint]
@@ -215,14 +216,7 @@ class Simulator:
     # ------------------------------------------------------------------ physics
 
     def saturate(self, tau: FloatArray) -> tuple[FloatArray, bool]:
-        """Clip a torque to the torque limits.
-
-        Args:
-            tau: Commanded torque ``(nv,)`` [N m].
-
-        Returns:
-            The applied torque (a new array) and whether any entry was clipped.
-        """
+        """The commanded torque ``tau`` ``(nv,)`` [N m] clipped to the limits (a new array), and whether it was."""
         return actuators.saturate(tau, self.torque_limits)
 
     def step(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float = 0.0) -> tuple[FloatArray, FloatArray]:

@@ -5,7 +5,7 @@
     base: ../configs/paper_planar_step.yaml    # relative to this file
     grid:                                      # every combination of these values
       controller.k1: [5, 10, 20]
-      simulation.plant_mass_scale: [0.8, 1.0, 1.2]
+      simulation.plant.mass_scale: [0.8, 1.0, 1.2]
     random:                                    # `samples` draws, combined with every grid point
       funnel.decay: {uniform: [1.0, 4.0]}
       controller.observer: {choice: [adaptive, momentum]}
