@@ -85,7 +85,7 @@ def slide(panda: Robot, engine: str, losses: JointLosses, tau: np.ndarray, secon
     simulator = Simulator(plant, 1e-3, 2.5e-4, engine=engine, joint_losses=losses)  # type: ignore[arg-type]
     q, v = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8]), np.zeros(7)
     out = []
-    for k in range(int(round(seconds / 1e-3))):
+    for k in range(round(seconds / 1e-3)):
         q, v = simulator.step(q, v, tau)
         if k % 10 == 9:
             out.append(v)

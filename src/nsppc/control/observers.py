@@ -224,3 +224,28 @@ class MomentumObserver(_Observer):
         self._state[:] = 0.0
         self._state[_P0] = terms.M @ terms.v
         self._state[_DRIFT] = terms.C.T @ terms.v - terms.g
+
+
+def make_observer(kind: str, n: int, momentum_gain: float, Gamma_inv: FloatArray | None) -> DisturbanceObserver:
+    """The observer named ``kind`` (:data:`OBSERVERS`) for ``n`` joints; ``Γ⁻¹`` is the adaptive law's."""
+    if kind == "adaptive":
+        assert Gamma_inv is not None
+        return AdaptiveObserver(Gamma_inv)
+    return MomentumObserver(momentum_gain, n) if kind == "momentum" else NoObserver(n)
+
+
+def momentum_reference(observer: DisturbanceObserver) -> FloatArray:
+    """The momentum observer's ``p(0)`` ``(n,)`` [N m s] (a view, to move when the model's inertia changes).
+
+    ``p = M q̇`` jumps by ``ΔM q̇`` when the model's inertia is changed while the arm moves
+    (:class:`nsppc.control.armature.ArmatureEstimator`); the residual ``K_O (p − p(0) − ∫ ...)`` must not, so
+    ``p(0)`` moves by as much.
+    """
+    assert observer.kind == MOMENTUM
+    return observer.state[_P0]
+
+
+def momentum_residual(observer: DisturbanceObserver) -> FloatArray:
+    """The momentum observer's residual ``r = −τ̂_d`` after its last update ``(n,)`` [N m] (a view)."""
+    assert observer.kind == MOMENTUM
+    return observer.state[_RESIDUAL]

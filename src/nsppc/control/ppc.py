@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from nsppc.control import law
+from nsppc.control.armature import ArmatureEstimator
 from nsppc.control.funnel import Funnel, FunnelSpec
 from nsppc.control.law_data import (
     diagnostics_layout,
@@ -42,7 +43,7 @@ from nsppc.control.law_data import (
     set_recovery,
 )
 from nsppc.control.law_work import new_work
-from nsppc.control.observers import AdaptiveObserver, DisturbanceObserver, MomentumObserver, NoObserver
+from nsppc.control.observers import DisturbanceObserver, NoObserver, make_observer
 from nsppc.control.posture import PostureGains, posture_gains
 from nsppc.control.ppc_params import PPCParams, diagonal_gain, gain_matrix
 from nsppc.control.protocol import Command, Diagnostics, check_measured_state, measured_state, register_controller
@@ -98,6 +99,9 @@ class PPCController:
         self.plan: Plan | None = None
         self.funnel: Funnel | None = None
         self.observer: DisturbanceObserver = NoObserver(n)
+        #: With the momentum observer: the estimate of the rotor inertia the model lacks (docs/derivation.md §5.1).
+        self.armature = None if p.observer != "momentum" or p.armature_memory is None else ArmatureEstimator(
+            robot, p.momentum_gain, p.armature_memory, p.armature_max)
         self.Gamma_inv: FloatArray | None = None
         self.Kv = np.zeros((n, n))
         #: The posture terms of the null space (Kv, its floor's damping, the joint-limit potential), set at reset.
@@ -152,6 +156,8 @@ class PPCController:
         """Start at time ``t`` [s] from the measured state: plans the reference from the current pose."""
         q, v = measured_state(self.robot, q, v, t)
         p = self.params
+        if self.armature is not None:
+            self.armature.reset(self.robot, v)  # the model's inertia as given, before any estimate
         terms = self.robot.terms(q, v)
         rotation = terms.rotation if self.robot.task == "pose" else None
         self.plan = self.reference.plan(t, terms.x, rotation)
@@ -178,17 +184,9 @@ class PPCController:
         if p.control_period is not None:
             self._report(self.sample_time_warnings(p.control_period))
         if p.observer == "adaptive":
-            Gamma_inv: FloatArray = (
-                self._gamma_inv_fixed
-                if self._gamma_inv_fixed is not None
-                else np.array(p.observer_rate * terms.M, dtype=np.float64)
-            )
-            self.Gamma_inv = Gamma_inv
-            self.observer = AdaptiveObserver(Gamma_inv)
-        elif p.observer == "momentum":
-            self.observer = MomentumObserver(p.momentum_gain, self.robot.nv)
-        else:
-            self.observer = NoObserver(self.robot.nv)
+            fixed = self._gamma_inv_fixed
+            self.Gamma_inv = fixed if fixed is not None else np.array(p.observer_rate * terms.M, dtype=np.float64)
+        self.observer = make_observer(p.observer, self.robot.nv, p.momentum_gain, self.Gamma_inv)
         self.observer.reset(terms)
         self.funnel = None
         self._next_restart = 0
@@ -325,8 +323,10 @@ class PPCController:
         q, v = np.asarray(q, dtype=np.float64), np.asarray(v, dtype=np.float64)  # the step takes float arrays
         if q.shape != self._q_shape or v.shape != self._v_shape:  # one tuple comparison each period
             measured_state(self.robot, q, v, t)  # raises, naming the expected and the given shapes
-        self.robot.dynamics_terms(q, v)  # the passes leave M, C, g and the joint Jacobians in the step's model
         ref = self.plan.sample(t)
+        if self.armature is not None and self._t_previous is not None:  # the model's M + Â (§5.1)
+            self.armature.step(self.robot, self.observer, v, t - self._t_previous, ref)
+        self.robot.dynamics_terms(q, v)  # the passes leave M, C, g and the joint Jacobians in the step's model
         if t >= self._restart_at:
             restarts = self.plan.restarts
             reached = self._next_restart

@@ -106,6 +106,10 @@ class PPCParams:
             ``Γ⁻¹ = observer_rate · M(q0)`` at reset.
         observer_rate: Rate of the inertia-scaled adaptive observer [1/s].
         momentum_gain: Rate ``K_O`` of the momentum observer [1/s].
+        armature_memory: With the momentum observer, the controller identifies the rotor inertia its model lacks
+            from the observer's residual and adds it to its model (``docs/derivation.md`` §5.1); this is the fit's
+            forgetting time [s]. ``None``: no identification (the model's inertia is used as it is).
+        armature_max: The largest rotor inertia the identification gives a joint [kg m² or kg].
         null_frequency: Natural frequency of the null-space posture spring [rad/s]: ``Kv = ω² M(q_d)``, with
             the floor :attr:`kv_floor` on its diagonal.
         kv_floor: Least posture stiffness of a revolute joint [N m/rad] (the diagonal of ``Kv`` is raised to it;
@@ -158,6 +162,8 @@ class PPCParams:
     gamma: Gain | None = None
     observer_rate: float = 1000.0
     momentum_gain: float = 50.0
+    armature_memory: float | None = 2.0
+    armature_max: float = 5.0
     null_frequency: float = 8.0
     null_damping: float = 1.0
     kv_floor: float = 50.0
@@ -201,6 +207,9 @@ class PPCParams:
         _positive(self.barrier_frequency, "barrier_frequency", "[rad/s]")
         _positive(self.observer_rate, "observer_rate", "[1/s]")
         _positive(self.momentum_gain, "momentum_gain", "[1/s]")
+        _positive(self.armature_max, "armature_max", "[kg m²]")
+        if self.armature_memory is not None:
+            _positive(self.armature_memory, "armature_memory", "[s]")
         _positive(self.null_frequency, "null_frequency", "[rad/s]")
         _positive(self.null_damping, "null_damping", "[-]")
         _positive(self.max_null_step, "max_null_step", "[-]")
