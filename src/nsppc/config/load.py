@@ -31,6 +31,8 @@ from nsppc.errors import ConfigError
 
 __all__ = ["load_config", "parse_config", "read_yaml"]
 
+#: What a config's ``name`` may be: it names the output folder ``out/<name>``, so no separator, ``..`` or root.
+_PLAIN_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]*")
 _TOP_KEYS = ["name", "robot", "controller", "funnel", "reference", "disturbances", "obstacles", "simulation", "output"]
 
 
@@ -75,6 +77,11 @@ def parse_config(data: object, base: Path, name: str, source: Path | None = None
     if output.fps > 1.0 / simulation.dt:  # a frame per logged step is all the log holds
         output = dataclasses.replace(output, fps=1.0 / simulation.dt)
     experiment_name = top.take("name", str, name)
+    if top.has("name") and not _PLAIN_NAME.fullmatch(experiment_name):
+        raise ConfigError(
+            f"name: must be a plain name (letters, digits, '.', '_' and '-', not starting with '.'), since it names "
+            f"the output folder out/<name>; got {experiment_name!r}"
+        )
     top.finish(_TOP_KEYS)
     return ExperimentConfig(
         name=experiment_name,

@@ -27,26 +27,22 @@ from typing import Any
 
 import numpy as np
 
-from nsppc.control import law
+from nsppc.control import law, law_data
 from nsppc.control.armature import ArmatureEstimator
 from nsppc.control.funnel import Funnel, FunnelSpec
-from nsppc.control.law_data import (
-    diagnostics_layout,
-    new_gains,
-    new_law,
-    new_model,
-    new_outputs,
-    new_position_reference,
-    new_reference,
-    new_state,
-    restart_funnel,
-    set_recovery,
-)
+from nsppc.control.law_data import diagnostics_layout
 from nsppc.control.law_work import new_work
 from nsppc.control.observers import DisturbanceObserver, NoObserver, make_observer
 from nsppc.control.posture import PostureGains, posture_gains
 from nsppc.control.ppc_params import PPCParams, diagonal_gain, gain_matrix
-from nsppc.control.protocol import Command, Diagnostics, check_measured_state, measured_state, register_controller
+from nsppc.control.protocol import (
+    Command,
+    Diagnostics,
+    check_measured_state,
+    float_state,
+    measured_state,
+    register_controller,
+)
 from nsppc.control.reference import Plan, Reference, RefSample
 from nsppc.control.sample_time import SAMPLE_TIME_LIMIT, sample_time_warnings
 from nsppc.control.task import check_reference
@@ -58,6 +54,8 @@ __all__ = ["SAMPLE_TIME_LIMIT", "PPCController", "PPCParams", "diagnostics_layou
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 _new_tuple = tuple.__new__
+
+
 class PPCController:
     """Null-space prescribed-performance controller (a :class:`nsppc.control.protocol.Controller`).
 
@@ -253,19 +251,20 @@ class PPCController:
         joint_J, joint_Jdot, parent_rotation, parent_translation = self.robot.frame_views()
         data, n = self.robot.data, self.robot.nv
         posture = self.posture if self.robot.is_vector_space else np.zeros(n)  # else q̃ comes from pin.difference
-        model = new_model(
+        model = law_data.new_model(
             M=data.M.T, C_T=data.C.T, g=data.g, joint_J=joint_J, joint_Jdot=joint_Jdot, parent_rotation=parent_rotation,
             parent_translation=parent_translation, frame_in_parent=np.ascontiguousarray(self.robot.frame_in_parent),
             support=self.robot.frame_support, posture=np.ascontiguousarray(posture, dtype=float),
             vector_space=self.robot.is_vector_space,
         )  # fmt: skip
         views = {name: self._diagnostics[start : start + max(size, 1)] for name, (start, size) in self._layout.items()}
-        out = new_outputs(tau=self._tau, tau_null=self._tau_null, **views)
-        self._law_state = new_state(**self._state, clamp=self._clamps, follow=self._followed)
-        self._law = new_law(new_gains(**self._gains), model, self._law_state, out, new_work(n, self.robot.task_dim))
+        out = law_data.new_outputs(tau=self._tau, tau_null=self._tau_null, **views)
+        self._law_state = law_data.new_state(**self._state, clamp=self._clamps, follow=self._followed)
+        gains, work = law_data.new_gains(**self._gains), new_work(n, self.robot.task_dim)
+        self._law = law_data.new_law(gains, model, self._law_state, out, work)
         if self.funnel is not None:  # a restored controller goes on with its funnel
             self._restart(self.funnel)
-            set_recovery(self._law_state, self._clamps, float(self.widenings))
+            law_data.set_recovery(self._law_state, self._clamps, float(self.widenings))
         self._reference_sample: RefSample | None = None
         self._reference: Any = None
 
@@ -293,7 +292,8 @@ class PPCController:
 
     def _restart(self, funnel: Funnel) -> None:
         """Hand the funnel (eq. 19) to the step."""
-        restart_funnel(self._law_state, funnel.t0, funnel.rho0, funnel.rho_inf, funnel.sign, float(self._segment))
+        state, segment = self._law_state, float(self._segment)
+        law_data.restart_funnel(state, funnel.t0, funnel.rho0, funnel.rho_inf, funnel.sign, segment)
 
     def _start_funnel(self, funnel: Funnel) -> None:
         self.funnel = funnel
@@ -303,9 +303,9 @@ class PPCController:
         """The reference record of a sample (the same record while the sample is the same, at rest)."""
         if ref is not self._reference_sample:
             if ref.rotation is None:  # a position task: no orientation, and the step compiled without its rows
-                self._reference = new_position_reference(ref.position, ref.velocity, ref.acceleration)
+                self._reference = law_data.new_position_reference(ref.position, ref.velocity, ref.acceleration)
             else:
-                self._reference = new_reference(ref.position, ref.velocity, ref.acceleration, ref.rotation,
+                self._reference = law_data.new_reference(ref.position, ref.velocity, ref.acceleration, ref.rotation,
                                                 ref.angular_velocity, ref.angular_acceleration)  # fmt: skip
             self._reference_sample = ref
         return self._reference
@@ -320,9 +320,7 @@ class PPCController:
             raise ControllerError("PPCController.compute called before reset")
         if not math.isfinite(t):
             raise ControllerError(f"measured time is not finite: {t}")
-        q, v = np.asarray(q, dtype=np.float64), np.asarray(v, dtype=np.float64)  # the step takes float arrays
-        if q.shape != self._q_shape or v.shape != self._v_shape:  # one tuple comparison each period
-            measured_state(self.robot, q, v, t)  # raises, naming the expected and the given shapes
+        q, v = float_state(self.robot, q, v, t, (self._q_shape, self._v_shape))  # the step takes float arrays
         ref = self.plan.sample(t)
         if self.armature is not None and self._t_previous is not None:  # the model's M + Â (§5.1)
             self.armature.step(self.robot, self.observer, v, t - self._t_previous, ref)
@@ -343,6 +341,8 @@ class PPCController:
                 f"compute at t={t:.6g} s is before the reference starts at {self.plan.restarts[0]:.6g} s"
             )
         t_previous = self._t_previous
+        if t_previous is not None and t < t_previous:
+            raise ControllerError(f"measured time went backwards: t={t:.9g} s after {t_previous:.9g} s")
         if not self._checked_period and t_previous is not None and t > t_previous:
             self._report(self.sample_time_warnings(t - t_previous))
         q_or_error = q if self._vector_space else self.robot.difference(self.posture, q)  # q̃ formed in the step
@@ -374,10 +374,10 @@ class PPCController:
         self._rho_inf_scale *= self.params.widen_factor
         e = self._error(q, v, ref)
         self._start_funnel(dataclasses.replace(self._active_spec(), rho0=None).start(t, e))
-        set_recovery(self._law_state, True, float(self.widenings))  # the restarted funnel holds the error
+        law_data.set_recovery(self._law_state, True, float(self.widenings))  # the restarted funnel holds the error
         margin = diagnostics[self._margin_index]
         status = int(law.control_step(self._law, reference, v, q_or_error, t, dt))
-        set_recovery(self._law_state, self._clamps, float(self.widenings))
+        law_data.set_recovery(self._law_state, self._clamps, float(self.widenings))
         diagnostics[self._margin_index] = margin
         diagnostics[self._inside_index] = 0.0
         return status

@@ -167,12 +167,40 @@ def measured_state(robot: Any, q: Any, v: Any, t: float) -> tuple[FloatArray, Fl
         ``(q, v)`` as float64 arrays of shapes ``(nq,)`` and ``(nv,)``.
 
     Raises:
-        ControllerError: A shape that is not the robot's (naming the expected and the given shape), or a value
-            that is not finite.
+        ControllerError: Not numbers, a shape that is not the robot's (naming the expected and the given shape),
+            or a value that is not finite.
     """
-    q, v = np.asarray(q, dtype=np.float64), np.asarray(v, dtype=np.float64)
+    try:
+        q, v = np.asarray(q, dtype=np.float64), np.asarray(v, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise ControllerError(f"measured q and v must be numbers [rad, rad/s] for {robot.name}: {error}") from None
     for name, value, size in (("q", q, robot.nq), ("v", v, robot.nv)):
         if value.shape != (size,):
             raise ControllerError(f"measured {name} must have shape ({size},) for {robot.name}, got {value.shape}")
     check_measured_state(q, v, t)
     return q, v
+
+
+def float_state(
+    robot: Any, q: Any, v: Any, t: float, shapes: tuple[tuple[int], tuple[int]]
+) -> tuple[FloatArray, FloatArray]:
+    """``(q, v)`` as float arrays on the common path of a control period; :func:`measured_state`'s errors otherwise.
+
+    Args:
+        robot: The controller's robot.
+        q: Measured configuration [rad or m].
+        v: Measured velocity [rad/s or m/s].
+        t: Time of the measurement [s].
+        shapes: ``((nq,), (nv,))``.
+
+    Raises:
+        ControllerError: As :func:`measured_state` (finiteness is the caller's to check).
+    """
+    try:
+        q_array, v_array = np.asarray(q, dtype=np.float64), np.asarray(v, dtype=np.float64)
+    except (TypeError, ValueError):
+        measured_state(robot, q, v, t)  # raises, naming what is not a number
+        raise
+    if q_array.shape != shapes[0] or v_array.shape != shapes[1]:  # one tuple comparison each period
+        measured_state(robot, q_array, v_array, t)  # raises, naming the expected and the given shapes
+    return q_array, v_array

@@ -1,0 +1,58 @@
+"""What a new user and a hostile file broke (issue 27): each fixed item, through the API and the command line."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import ROOT
+from nsppc.config import parse_config
+from nsppc.errors import ConfigError, ControllerError
+from nsppc.experiment import build_scenario
+
+PAPER = yaml.safe_load((ROOT / "configs" / "paper_planar_step.yaml").read_text())
+PAPER["robot"]["urdf"] = str(ROOT / "urdf" / "planar3" / "planar3.urdf")  # so that a copy runs from anywhere
+
+
+def paper(**top: object) -> dict[str, object]:
+    data: dict[str, object] = yaml.safe_load(yaml.safe_dump(PAPER))
+    data.update(top)
+    return data
+
+
+@pytest.mark.parametrize("name", ["../../../x", "/tmp/abs", "a/b", "..", ".hidden", "a\\b", ""])
+def test_a_config_name_is_a_name_not_a_path(name: str) -> None:
+    with pytest.raises(ConfigError, match=r"name: must be a plain name .* got "):
+        parse_config(paper(name=name), ROOT / "configs", "test")
+
+
+def test_nsppc_run_refuses_a_name_that_leaves_out_in_one_line(tmp_path: Path) -> None:
+    file = tmp_path / "escape.yaml"
+    file.write_text(yaml.safe_dump(paper(name="../../escaped")))
+    result = subprocess.run(
+        [sys.executable, "-m", "nsppc", "run", str(file)], capture_output=True, text=True, timeout=300, cwd=tmp_path
+    )
+    assert result.returncode != 0
+    assert len(result.stderr.strip().splitlines()) == 1 and "name: must be a plain name" in result.stderr
+    assert not (tmp_path.parent / "escaped").exists() and not (tmp_path / "out").exists()
+
+
+def test_compute_with_what_is_not_a_state_is_a_controller_error() -> None:
+    scenario = build_scenario(parse_config(paper(), ROOT / "configs", "test"))
+    controller = scenario.controller
+    controller.reset(0.0, scenario.q0, scenario.v0)
+    with pytest.raises(ControllerError, match=r"measured q and v must be numbers"):
+        controller.compute(0.001, "abc", scenario.v0)  # type: ignore[arg-type]
+    with pytest.raises(ControllerError, match=r"measured q and v must be numbers"):
+        controller.reset(0.0, scenario.q0, ["x", 0.0, 0.0])
+    controller.reset(0.0, scenario.q0, scenario.v0)
+    controller.compute(0.002, scenario.q0, scenario.v0)
+    with pytest.raises(ControllerError, match=r"measured time went backwards: t=0.001 s after 0.002 s"):
+        controller.compute(0.001, scenario.q0, scenario.v0)
+    tau = controller.compute(0.002, scenario.q0, scenario.v0).tau  # the same instant again is allowed
+    assert np.all(np.isfinite(tau))
