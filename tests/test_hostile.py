@@ -12,8 +12,11 @@ import yaml
 
 from conftest import ROOT
 from nsppc.config import parse_config
+from nsppc.control.reference import Setpoints
 from nsppc.errors import ConfigError, ControllerError
 from nsppc.experiment import build_scenario
+from nsppc.model.configuration import as_configuration
+from nsppc.model.robot import Robot
 
 PAPER = yaml.safe_load((ROOT / "configs" / "paper_planar_step.yaml").read_text())
 PAPER["robot"]["urdf"] = str(ROOT / "urdf" / "planar3" / "planar3.urdf")  # so that a copy runs from anywhere
@@ -56,3 +59,37 @@ def test_compute_with_what_is_not_a_state_is_a_controller_error() -> None:
         controller.compute(0.001, scenario.q0, scenario.v0)
     tau = controller.compute(0.002, scenario.q0, scenario.v0).tau  # the same instant again is allowed
     assert np.all(np.isfinite(tau))
+
+
+@pytest.mark.parametrize(
+    ("singularity", "message"),
+    [
+        ({"threshold": -1.0}, r"controller.singularity: threshold must be finite and > 0"),
+        ({"threshold": 0.0}, r"controller.singularity: threshold must be finite and > 0"),
+        ({"max_damping": -0.1}, r"controller.singularity: max_damping must be finite and >= 0"),
+    ],
+)
+def test_a_singularity_threshold_that_is_not_positive_is_refused(singularity: dict[str, float], message: str) -> None:
+    data = paper()
+    data["controller"] = {**PAPER["controller"], "singularity": singularity}
+    with pytest.raises(ConfigError, match=message):
+        parse_config(data, ROOT / "configs", "test")
+
+
+def test_a_continuous_joints_cos_sin_pair_must_be_a_unit_pair() -> None:
+    robot = Robot.from_example("kinova", "j2s6s200_end_effector", "xyz")
+    assert robot.nq == robot.nv + 3  # three continuous joints
+    q = robot.neutral().copy()
+    q[0], q[1] = 2.0, 0.0  # issue 27: accepted, and the run diverged
+    with pytest.raises(ConfigError, match=r"robot.q0: joint .* is continuous, so q\[0\], q\[1\] are its"):
+        as_configuration(robot, q, "robot.q0", ConfigError)
+    q[0], q[1] = 0.70710, 0.70710  # a rounded unit pair is made exact
+    fixed = as_configuration(robot, q, "robot.q0", ConfigError)
+    assert np.hypot(fixed[0], fixed[1]) == pytest.approx(1.0, abs=1e-15)
+
+
+def test_no_set_points_says_so() -> None:
+    with pytest.raises(ControllerError, match=r"^set points: at least one is needed, got none$"):
+        Setpoints(np.zeros((0, 2)))
+    with pytest.raises(ControllerError, match=r"^set points: at least one is needed, got none$"):
+        Setpoints([])  # type: ignore[arg-type]

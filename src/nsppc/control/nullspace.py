@@ -44,6 +44,7 @@ from nsppc.control.linalg import (
     smallest_singular_value,
     symmetric_eig,
 )
+from nsppc.errors import ControllerError
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 
@@ -60,6 +61,12 @@ class SingularityDamping:
 
     threshold: float = 1e-2
     max_damping: float = 1e-2
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.threshold) and self.threshold > 0.0):
+            raise ControllerError(f"threshold must be finite and > 0 [units of J], got {self.threshold}")
+        if not (math.isfinite(self.max_damping) and self.max_damping >= 0.0):
+            raise ControllerError(f"max_damping must be finite and >= 0 [units of J], got {self.max_damping}")
 
     def mu2(self, sigma_min: float) -> float:
         """Squared damping for the smallest singular value ``sigma_min``."""

@@ -99,6 +99,8 @@ class Setpoints:
 
     def __post_init__(self) -> None:
         points = np.atleast_2d(np.asarray(self.points, dtype=float))
+        if points.size == 0:
+            raise ControllerError("set points: at least one is needed, got none")
         if points.ndim != 2 or points.shape[0] == 0 or points.shape[1] not in (2, 3):
             raise ControllerError(f"set points must be a (k, 2) or (k, 3) array, got shape {points.shape}")
         if not np.all(np.isfinite(points)):

@@ -39,14 +39,30 @@ def as_configuration(
 
     Raises:
         NsppcError: Of type ``error``: another count (the message names the continuous joints, if any), or a
-            value that is not finite.
+            value that is not finite, or a continuous joint's (cos, sin) pair whose norm is not 1 (to 1e-4).
     """
     array = np.array(values, dtype=float)
     if array.ndim == 1 and len(array) in (robot.nq, robot.nv):
         if not np.all(np.isfinite(array)):
             raise error(f"{name}: must be finite, got {array.tolist()}")
+        if len(array) == robot.nq and robot.nq != robot.nv:
+            _normalise_continuous(robot, array, name, error)
         return array if len(array) == robot.nq else robot.integrate(robot.neutral(), array)
     counts = f"{robot.nq} values" if robot.nq == robot.nv else f"{robot.nq} values or {robot.nv} (one per joint)"
     continuous = continuous_joints(robot.model)
     note = f"; continuous joints (two numbers each in q: cos, sin): {', '.join(continuous)}" if continuous else ""
     raise error(f"{name}: expected {counts} for {robot.name}, got {array.size}{note}")
+
+
+def _normalise_continuous(robot: Robot, q: FloatArray, name: str, error: type[NsppcError]) -> None:
+    """Check each continuous joint's (cos θ, sin θ) in ``q`` is a unit pair (to 1e-4) and make it exactly one."""
+    model = robot.model
+    for joint in continuous_joints(model):
+        i = int(model.idx_qs[model.getJointId(joint)])
+        norm = float(np.hypot(q[i], q[i + 1]))
+        if abs(norm - 1.0) > 1e-4:
+            raise error(
+                f"{name}: joint {joint} is continuous, so q[{i}], q[{i + 1}] are its (cos θ, sin θ), whose norm must "
+                f"be 1; got ({q[i]:g}, {q[i + 1]:g}), norm {norm:g} (or give one angle per joint, {robot.nv} values)"
+            )
+        q[i : i + 2] /= norm
