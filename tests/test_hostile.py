@@ -93,3 +93,19 @@ def test_no_set_points_says_so() -> None:
         Setpoints(np.zeros((0, 2)))
     with pytest.raises(ControllerError, match=r"^set points: at least one is needed, got none$"):
         Setpoints([])  # type: ignore[arg-type]
+
+
+def test_nsppc_sweep_exits_non_zero_when_runs_failed(tmp_path: Path) -> None:
+    from test_sweep_spec import write_sweep
+
+    file = write_sweep(tmp_path, grid={"robot.q_guess": [[0.5, 1.3, 1.3], [0.5, 1.3]]})  # the second run fails
+    result = subprocess.run(
+        [sys.executable, "-m", "nsppc", "sweep", str(file), "--out", str(tmp_path / "out"), "--workers", "1"],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert result.returncode == 5, result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.startswith("nsppc: error:")]
+    assert lines == [
+        "nsppc: error: 1 of 2 runs failed (status error in results.parquet; the first: ConfigError: robot.q_guess: "
+        "expected 3 values for planar3, got 2); --resume runs them again"
+    ]

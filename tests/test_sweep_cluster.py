@@ -194,3 +194,32 @@ def test_a_local_sweep_listens_only_on_loopback_ports_chosen_free() -> None:
     assert scheduler_ports <= set(ports)
     # Per cluster: the scheduler and its HTTP server, and per worker its own port, its HTTP server and its nanny.
     assert len(ports) == sum(2 + 3 * len(each["workers"]) for each in info)
+
+
+def test_keep_logs_writes_every_runs_outputs_from_the_workers(tmp_path: Path, scheduler: str) -> None:
+    # Issue 27: every row was an error ('daemonic processes are not allowed to have children': the figure process
+    # was forked inside a Dask worker) and runs/<id>/ stayed empty.
+    file = write_sweep(tmp_path, grid={"controller.k1": [5.0, 10.0]})
+    result = run_sweep(file, tmp_path / "out", scheduler=scheduler, keep_logs=True)
+    assert [row["status"] for row in result.rows] == ["ok", "ok"], [row["message"] for row in result.rows]
+    for row in result.rows:
+        names = {p.name for p in (tmp_path / "out" / "runs" / row["id"]).iterdir()}
+        assert {"log.npz", "metrics.json", "errors.png", "torques.png"} <= names
+
+
+def test_resume_runs_the_rows_that_failed_again(tmp_path: Path, scheduler: str) -> None:
+    # Issue 27: --resume counted error rows (a worker killed, a figure process refused) as done.
+    import pyarrow as pa
+
+    file = write_sweep(tmp_path, grid={"controller.k1": [5.0, 10.0]})
+    out = tmp_path / "out"
+    first = run_sweep(file, out, scheduler=scheduler)
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    failed = rows[1]["id"]
+    rows[1].update(status="error", message="KilledWorker: lost", peak_hold_error=None)
+    pq.write_table(pa.Table.from_pylist(rows, schema=pq.read_schema(out / "results.parquet")), out / "results.parquet")
+    again: list[str] = []
+    second = run_sweep(file, out, scheduler=scheduler, resume=True, on_row=lambda row: again.append(row["id"]))
+    assert again == [failed] and second.skipped == 1 and len(first.rows) == 2
+    final = {row["id"]: row for row in pq.read_table(out / "results.parquet").to_pylist()}
+    assert len(final) == 2 and final[failed]["status"] == "ok"  # replaced, not added

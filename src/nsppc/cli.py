@@ -174,7 +174,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGTERM, stop)
     try:
-        run_sweep(
+        result = run_sweep(
             args.spec,
             Path(args.out),
             scheduler=args.scheduler,
@@ -186,6 +186,11 @@ def _sweep(args: argparse.Namespace) -> int:
         for line in error.lines:
             print(f"nsppc: error: {line}", file=sys.stderr)
         return 1
+    failed = [row for row in result.rows if row.get("status") == "error"]
+    if failed:  # the table and report hold them; --resume runs them again
+        print(f"nsppc: error: {len(failed)} of {len(result.rows)} runs failed (status error in results.parquet; "
+              f"the first: {failed[0].get('message')}); --resume runs them again", file=sys.stderr)  # fmt: skip
+        return 5
     return 0
 
 
@@ -226,6 +231,7 @@ exit status:
   2    bad command-line arguments (usage on stderr)
   3    run: the simulation diverged (its partial log.npz and metrics.json are written all the same)
   4    check: the predicted joint torques do not fit simulation.torque_limits or torque_rate_limit
+  5    sweep: some runs failed (their rows say why; --resume runs them again)
   130  interrupted (Ctrl-C; SIGTERM too for sweep)
 
 files written:

@@ -119,7 +119,10 @@ class ResultTable:
         self._last_flush = time.monotonic()
 
     def load(self) -> set[str]:
-        """Take in the rows already in ``path`` (``--resume``) and return their ids (empty without a file).
+        """Take in the rows already in ``path`` (``--resume``) and return the ids of those that are done.
+
+        A row whose run failed (``status: "error"``) is not done: ``--resume`` runs it again and its new row
+        replaces it. Empty without a file.
 
         Columns of the old rows that the new schema lacks are kept (a sweep file that changed between runs).
 
@@ -134,7 +137,7 @@ class ResultTable:
                 self.schema = self.schema.append(field)
         for row in table.to_pylist():
             self._rows[str(row["id"])] = row
-        return set(self._rows)
+        return {key for key, row in self._rows.items() if row.get("status") != "error"}
 
     @property
     def rows(self) -> list[dict[str, Any]]:

@@ -4,8 +4,8 @@
 imports matplotlib and the plotting modules and loads the funnel's compiled kernels on the machine's other core
 (together about 0.8 s that the parent no longer spends). Once the parent has simulated and measured, it sends the
 log; the child draws every figure while the parent writes the replay and saves the log. Where ``fork`` is not
-safe or not available (macOS, Windows) :meth:`FigureProcess.start` returns ``None`` and the caller draws the
-figures itself with :func:`draw_figures`.
+safe or not available (macOS, Windows), or in a daemonic process (a Dask worker), :meth:`FigureProcess.start`
+returns ``None`` and the caller draws the figures itself with :func:`draw_figures`.
 
 The child writes each figure atomically into the output folder and sends back the paths and its drawing time, or
 the exception it raised, which :meth:`FigureProcess.result` raises again in the parent.
@@ -130,8 +130,14 @@ class FigureProcess:
 
     @classmethod
     def start(cls, scenario: Scenario) -> FigureProcess | None:
-        """Fork the process that will draw ``scenario``'s figures; ``None`` where this platform cannot fork safely."""
+        """Fork the process that will draw ``scenario``'s figures; ``None`` where this platform cannot fork safely.
+
+        ``None`` too inside a daemonic process (a Dask worker running ``nsppc sweep --keep-logs``), which may not
+        have children: the caller draws the figures itself.
+        """
         if sys.platform != "linux" or "fork" not in multiprocessing.get_all_start_methods():
+            return None
+        if multiprocessing.current_process().daemon:
             return None
         context = multiprocessing.get_context("fork")
         parent, child = context.Pipe()

@@ -105,7 +105,8 @@ def _plot_phase(data: RunData, path: Path, title: str) -> Path:
         ax.set_ylabel(f"{'xyz'[b]} [m]")
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(True, alpha=0.3)
-    axes[0][0].legend(loc="best", fontsize=8)
+    if axes[0][0].get_legend_handles_labels()[0]:  # a reference or set points were drawn (none: no legend)
+        axes[0][0].legend(loc="best", fontsize=8)
     return _save(fig, path)
 
 
