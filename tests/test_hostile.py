@@ -109,3 +109,24 @@ def test_nsppc_sweep_exits_non_zero_when_runs_failed(tmp_path: Path) -> None:
         "nsppc: error: 1 of 2 runs failed (status error in results.parquet; the first: ConfigError: robot.q_guess: "
         "expected 3 values for planar3, got 2); --resume runs them again"
     ]
+
+
+def test_shipped_configs_are_named_by_name_from_anywhere(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from nsppc.assets import configs_dir, shipped, shipped_names
+
+    monkeypatch.chdir(tmp_path)  # where configs/ is not
+    assert "paper_planar_step" in shipped_names() and "paper_gains" in shipped_names(sweeps=True)
+    for name in ("paper_planar_step", "paper_planar_step.yaml", "configs/paper_planar_step.yaml"):
+        assert shipped(name) == configs_dir() / "paper_planar_step.yaml"
+    assert shipped("sweeps/paper_gains", sweeps=True) == configs_dir() / "sweeps" / "paper_gains.yaml"
+    (tmp_path / "paper_planar_step.yaml").write_text("name: mine\n")
+    assert shipped("paper_planar_step.yaml") == Path("paper_planar_step.yaml")  # a file that exists wins
+    for other in ("../paper_planar_step", "nope", "configs/../../etc/passwd"):
+        assert shipped(other) == Path(other)  # not a shipped name: reported missing by the caller
+    def nsppc(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "nsppc", *args], capture_output=True, text=True, timeout=120)
+
+    listed = nsppc("run", "--list")
+    assert listed.returncode == 0 and listed.stdout.split() == shipped_names()
+    missing = nsppc("run", "nope")
+    assert missing.returncode == 1 and "shipped configs, by name: " in missing.stderr

@@ -36,6 +36,10 @@ for path in paths:
     assert path.is_relative_to(target), path
     load_config(path)
 planar = load_config(configs_dir() / "paper_planar_step.yaml")
+from nsppc.assets import shipped
+for name in ("paper_planar_step", "paper_planar_step.yaml", "configs/paper_planar_step.yaml"):
+    assert shipped(name) == configs_dir() / "paper_planar_step.yaml", (name, shipped(name))  # issue 27, item 3
+assert shipped("configs/sweeps/paper_gains.yaml", sweeps=True) == configs_dir() / "sweeps" / "paper_gains.yaml"
 print("ok", planar.robot.urdf)
 """
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from nsppc.errors import ConfigError
 
-__all__ = ["asset_dir", "configs_dir", "urdf_dir"]
+__all__ = ["asset_dir", "configs_dir", "shipped", "shipped_names", "urdf_dir"]
 
 _PACKAGE = Path(__file__).resolve().parent
 _INSTALLED = _PACKAGE / "_assets"
@@ -55,3 +55,37 @@ def configs_dir() -> Path:
 def urdf_dir() -> Path:
     """The shipped URDFs (``urdf/``, with ``planar3/planar3.urdf``)."""
     return asset_dir("urdf")
+
+
+def shipped_names(sweeps: bool = False) -> list[str]:
+    """The names of the shipped configs (``configs/*.yaml``), or of the shipped sweeps (``configs/sweeps/``)."""
+    folder = configs_dir() / "sweeps" if sweeps else configs_dir()
+    return sorted(path.stem for path in folder.glob("*.yaml"))
+
+
+def shipped(path: str | Path, sweeps: bool = False) -> Path:
+    """A config (or sweep) file as the user named it: the file itself when it exists, else a shipped one.
+
+    A wheel install has the shipped files inside the package, where ``configs/paper_planar_step.yaml`` relative to
+    the working folder is not. So a name that is not a file is looked up among the shipped files by its name
+    (``paper_planar_step``, ``paper_planar_step.yaml``) or its path in the repository
+    (``configs/paper_planar_step.yaml``, ``configs/sweeps/paper_gains.yaml``, ``sweeps/paper_gains.yaml``). Nothing
+    outside the shipped folder is looked at.
+
+    Returns:
+        ``path`` when it is a file or nothing shipped has that name (the caller reports it missing), else the
+        shipped file.
+    """
+    given = Path(path)
+    if given.exists():
+        return given
+    parts = list(given.parts)
+    if parts and parts[0] == "configs":
+        parts = parts[1:]
+    if sweeps and parts and parts[0] == "sweeps":
+        parts = parts[1:]
+    if len(parts) != 1 or parts[0] in ("", ".", ".."):
+        return given
+    name = parts[0].removesuffix(".yaml")
+    candidate = (configs_dir() / "sweeps" if sweeps else configs_dir()) / f"{name}.yaml"
+    return candidate if name in shipped_names(sweeps) else given

@@ -14,6 +14,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from nsppc.assets import shipped, shipped_names
 from nsppc.errors import NsppcError
 
 
@@ -55,8 +56,12 @@ def _run(args: argparse.Namespace) -> int:
     from nsppc.config import load_config
     from nsppc.experiment import run_experiment
 
-    config = load_config(args.config)
-    config = _check_first(config)
+    if args.list:
+        print("\n".join(shipped_names()))
+        return 0
+    if args.config is None:
+        raise NsppcError("nsppc run: give a config file or a shipped config's name (nsppc run --list names them)")
+    config = _check_first(load_config(shipped(args.config)))
     _compile_notice()
     out = Path(args.out) if args.out else Path("out") / config.name
     html = True if args.html else (False if args.no_html else None)
@@ -113,7 +118,7 @@ def _check(args: argparse.Namespace) -> int:
     from nsppc.check import check_config, table
     from nsppc.config import load_config
 
-    report = check_config(load_config(args.config))
+    report = check_config(load_config(shipped(args.config)))
     print(table(report))
     print(report.verdict)
     return 0 if report.fits else 4
@@ -175,7 +180,7 @@ def _sweep(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, stop)
     try:
         result = run_sweep(
-            args.spec,
+            shipped(args.spec, sweeps=True),
             Path(args.out),
             scheduler=args.scheduler,
             workers=args.workers,
@@ -260,7 +265,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"nsppc {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
     run = commands.add_parser("run", help="run one experiment from a YAML config", description="Run one experiment.")
-    run.add_argument("config", help="the experiment's YAML file (see configs/)")
+    run.add_argument("config", nargs="?", help="the experiment's YAML file, or a shipped config's name (--list)")
+    run.add_argument("--list", action="store_true", help="print the names of the shipped configs and exit")
     run.add_argument("--out", help="output folder (default: out/<experiment name>)")
     group = run.add_mutually_exclusive_group()
     group.add_argument("--html", action="store_true", help="write replay.html (default: the config's output.html)")
@@ -274,7 +280,7 @@ def build_parser() -> argparse.ArgumentParser:
         "disturbances demand along the whole path (docs/check.md), print them per joint against "
         "simulation.torque_limits and torque_rate_limit; exit 0 when they fit, 4 when they do not.",
     )
-    check.add_argument("config", help="the experiment's YAML file (see configs/)")
+    check.add_argument("config", help="the experiment's YAML file, or a shipped config's name (nsppc run --list)")
     check.set_defaults(handler=_check)
     bench = commands.add_parser(
         "bench",

@@ -16,6 +16,7 @@ from ruamel.yaml import YAML
 from ruamel.yaml.constructor import DuplicateKeyError
 from ruamel.yaml.error import MarkedYAMLError, YAMLError
 
+from nsppc.assets import shipped_names
 from nsppc.config.schema import ExperimentConfig, OutputConfig
 from nsppc.config.sections import (
     parse_controller,
@@ -147,7 +148,7 @@ def load_config(path: str | Path) -> ExperimentConfig:
     if file.is_dir():
         raise ConfigError(f"config file {file} is a directory, expected a YAML file (for example configs/*.yaml)")
     if not file.is_file():
-        raise ConfigError(f"config file not found: {file}")
+        raise ConfigError(f"config file not found: {file} (shipped configs, by name: {', '.join(shipped_names())})")
     try:
         text = file.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as error:
