@@ -130,3 +130,28 @@ def test_shipped_configs_are_named_by_name_from_anywhere(tmp_path: Path, monkeyp
     assert listed.returncode == 0 and listed.stdout.split() == shipped_names()
     missing = nsppc("run", "nope")
     assert missing.returncode == 1 and "shipped configs, by name: " in missing.stderr
+
+
+def test_a_huge_sweep_is_refused_at_once_with_its_count(tmp_path: Path) -> None:
+    import time
+
+    from test_sweep_spec import write_sweep
+
+    keys = ("k1", "kp_rate", "null_frequency", "kv_floor")
+    grid = {f"controller.{key}": [1.0 + i for i in range(30)] for key in keys}
+    file = write_sweep(tmp_path, grid=grid)  # 30⁴ = 810 000 runs (issue 27: nothing printed for 60 s)
+    start = time.monotonic()
+    result = subprocess.run(
+        [sys.executable, "-m", "nsppc", "sweep", str(file), "--out", str(tmp_path / "out")],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert result.returncode == 1 and time.monotonic() - start < 60
+    assert "the sweep has 810,000 runs (grid points x samples x controllers), more than --max-runs 10,000" in (
+        result.stderr
+    )
+    assert not (tmp_path / "out").exists()
+    from nsppc.sweep import run_sweep
+
+    small = write_sweep(tmp_path, grid={"controller.k1": [5.0, 10.0, 20.0]})
+    with pytest.raises(Exception, match=r"the sweep has 3 runs .* more than --max-runs 2"):
+        run_sweep(small, tmp_path / "small", max_runs=2)

@@ -186,6 +186,7 @@ def _sweep(args: argparse.Namespace) -> int:
             workers=args.workers,
             resume=args.resume,
             keep_logs=args.keep_logs,
+            max_runs=args.max_runs,
         )
     except SweepSpecError as error:  # one line per problem of the sweep file, before anything runs
         for line in error.lines:
@@ -321,6 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", required=True, help="output folder")
     sweep.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a local cluster)")
     sweep.add_argument("--workers", type=_jobs, help="worker processes of the local cluster (default: one per core)")
+    sweep.add_argument("--max-runs", type=_jobs, help="refuse a sweep of more runs (default 10 000)")
     sweep.add_argument("--resume", action="store_true", help="run only the experiments missing from DIR's table")
     sweep.add_argument("--keep-logs", action="store_true", help="write each run's log and plots to DIR/runs/<id>/")
     sweep.set_defaults(handler=_sweep)

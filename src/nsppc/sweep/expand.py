@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 from dataclasses import dataclass
 from importlib import metadata
 from typing import Any
@@ -143,19 +144,37 @@ def _samples(spec: SweepSpec) -> list[dict[str, Any]]:
     return draws
 
 
-def expand(spec: SweepSpec) -> list[Experiment]:
+#: The most runs a sweep expands unless told otherwise (``nsppc sweep --max-runs``): parsing one takes about a
+#: millisecond and its row a few kB, so a grid beyond this is more likely a mistake than a plan.
+MAX_RUNS = 10_000
+
+
+def run_count(spec: SweepSpec, controllers: int) -> int:
+    """How many runs ``spec`` expands to before duplicates are dropped: grid points × samples × controllers."""
+    return math.prod(len(values) for values in spec.grid.values()) * spec.samples * controllers
+
+
+def expand(spec: SweepSpec, max_runs: int = MAX_RUNS) -> list[Experiment]:
     """The experiments of a sweep, each parsed and validated; identical experiments are kept once.
 
     Args:
         spec: The parsed sweep file.
+        max_runs: The most runs to expand; more is an error before anything is parsed.
 
     Returns:
         The experiments in order: grid points (last key fastest), then random samples, then controllers.
 
     Raises:
-        SweepSpecError: Every key path or value the config package rejects, one line each.
+        SweepSpecError: More than ``max_runs`` runs, or every key path or value the config package rejects, one
+            line each.
     """
     controllers = spec.controllers or (_base_type(spec),)
+    count = run_count(spec, len(controllers))
+    if count > max_runs:
+        raise SweepSpecError([
+            f"the sweep has {count:,} runs (grid points x samples x controllers), more than --max-runs {max_runs:,}; "
+            "shrink the grid, or pass a larger --max-runs"
+        ])  # fmt: skip
     _check_keys(spec, controllers)
     version = package_version()
     grid_keys = list(spec.grid)

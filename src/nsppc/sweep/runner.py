@@ -17,7 +17,7 @@ from typing import Any, TextIO
 from nsppc.errors import NsppcError
 from nsppc.outdir import prepare_output_dir
 from nsppc.sweep.engine import Task, dask_client, execute
-from nsppc.sweep.expand import Experiment, expand
+from nsppc.sweep.expand import MAX_RUNS, Experiment, expand
 from nsppc.sweep.progress import SweepProgress
 from nsppc.sweep.spec import SweepSpec, load_spec
 from nsppc.sweep.table import ResultTable, build_schema
@@ -54,14 +54,14 @@ def _swept_values(spec: SweepSpec) -> dict[str, tuple[Any, ...]]:
     return values
 
 
-def prepare(spec_path: str | Path) -> tuple[SweepSpec, list[Experiment]]:
-    """Read, check and expand a sweep file (nothing runs).
+def prepare(spec_path: str | Path, max_runs: int = MAX_RUNS) -> tuple[SweepSpec, list[Experiment]]:
+    """Read, check and expand a sweep file (nothing runs), of at most ``max_runs`` runs.
 
     Raises:
         SweepSpecError: Every problem of the file or of its experiments, one line each.
     """
     spec = load_spec(spec_path)
-    return spec, expand(spec)
+    return spec, expand(spec, max_runs)
 
 
 def _check_builds(experiments: list[Experiment]) -> None:
@@ -108,6 +108,7 @@ def run_sweep(
     workers: int | None = None,
     resume: bool = False,
     keep_logs: bool = False,
+    max_runs: int | None = None,
     retries: int = 2,
     task: Task = run_task,
     on_row: Any = None,
@@ -122,6 +123,7 @@ def run_sweep(
         workers: Worker processes of the local cluster (default one per core); not with ``scheduler``.
         resume: Run only the experiments whose ids are not in ``out/results.parquet`` yet.
         keep_logs: Write each run's ``log.npz``, ``metrics.json`` and plots into ``out/runs/<id>/``.
+        max_runs: The most runs the sweep may have (``None``: :data:`nsppc.sweep.expand.MAX_RUNS`).
         retries: Times Dask runs a task again after it raised.
         task: The worker function (tests wrap :func:`nsppc.sweep.task.run_task`).
         on_row: Called with each row as it is stored.
@@ -137,7 +139,7 @@ def run_sweep(
     """
     if workers is not None and scheduler is not None:
         raise NsppcError("--workers sizes the local cluster; an existing cluster (--scheduler) has its own workers")
-    spec, experiments = prepare(spec_path)
+    spec, experiments = prepare(spec_path, MAX_RUNS if max_runs is None else max_runs)
     created = not out.exists()
     table = ResultTable(_check_out(out, resume), build_schema(_swept_values(spec)))
     done_before = table.load() if resume else set()
