@@ -155,3 +155,44 @@ def test_a_huge_sweep_is_refused_at_once_with_its_count(tmp_path: Path) -> None:
     small = write_sweep(tmp_path, grid={"controller.k1": [5.0, 10.0, 20.0]})
     with pytest.raises(Exception, match=r"the sweep has 3 runs .* more than --max-runs 2"):
         run_sweep(small, tmp_path / "small", max_runs=2)
+
+
+_TRIANGLE_STL = (
+    "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid t\n"
+)
+
+
+def _urdf_with_meshes(tmp_path: Path, meshes: list[str]) -> Path:
+    """planar3 in ``tmp_path/pkg/urdf/``, its first visuals replaced by ``meshes`` (paths as the URDF gives them)."""
+    text = (ROOT / "urdf" / "planar3" / "planar3.urdf").read_text()
+    for mesh in meshes:
+        text = text.replace('<cylinder radius="0.09" length="0.16"/>', f'<mesh filename="{mesh}"/>', 1)
+    folder = tmp_path / "pkg" / "urdf"
+    folder.mkdir(parents=True)
+    (tmp_path / "pkg" / "meshes").mkdir()
+    (tmp_path / "pkg" / "meshes" / "link.stl").write_text(_TRIANGLE_STL)
+    (tmp_path / "outside").mkdir()
+    (tmp_path / "outside" / "secret.stl").write_text(_TRIANGLE_STL.replace("solid t", "solid SECRET"))
+    file = folder / "robot.urdf"
+    file.write_text(text)
+    return file
+
+
+def test_a_mesh_outside_the_urdfs_package_is_never_read(tmp_path: Path) -> None:
+    from nsppc.errors import NsppcWarning
+
+    urdf = _urdf_with_meshes(tmp_path, ["../meshes/link.stl", "../../outside/secret.stl"])
+    with pytest.warns(NsppcWarning, match=r"visual .* dropped: its mesh .*outside/secret.stl is outside the URDF's"):
+        robot = Robot.from_urdf(urdf, "ee", "xy")
+    assert robot.visual_model is not None
+    meshes = [Path(o.meshPath).name for o in robot.visual_model.geometryObjects if o.meshPath.endswith(".stl")]
+    assert meshes == ["link.stl"]  # the package's own mesh is kept
+
+
+def test_a_visual_that_cannot_be_loaded_is_said_so(tmp_path: Path) -> None:
+    from nsppc.errors import NsppcWarning
+
+    urdf = _urdf_with_meshes(tmp_path, ["/etc/passwd"])
+    with pytest.warns(NsppcWarning, match=r"(its visual meshes could not be loaded|dropped: its mesh /etc/passwd)"):
+        robot = Robot.from_urdf(urdf, "ee", "xy")
+    assert robot.visual_model is None or all("passwd" not in o.meshPath for o in robot.visual_model.geometryObjects)

@@ -7,13 +7,14 @@ and :meth:`~nsppc.model.robot.Robot.copy`; each returns new Pinocchio objects an
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from nsppc.errors import RobotModelError, URDFError, did_you_mean, list_choices
+from nsppc.errors import NsppcWarning, RobotModelError, URDFError, did_you_mean, list_choices
 from nsppc.model.terms import FloatArray
 from nsppc.model.urdf_check import validate_urdf
 
@@ -73,8 +74,40 @@ def load_urdf(
     try:
         visual: pin.GeometryModel | None = pin.buildGeomFromUrdf(model, str(urdf), pin.VISUAL, package_dirs=dirs)
     except (ValueError, RuntimeError):
+        warnings.warn(f"{urdf}: its visual meshes could not be loaded: the replay has no geometry", NsppcWarning,
+                      stacklevel=2)  # fmt: skip
         visual = None  # meshes that cannot be found only cost the replay its geometry
+    if visual is not None:
+        roots = [Path(d).resolve() for d in dirs] + [urdf.resolve().parent.parent]  # <package>/urdf/x.urdf
+        visual = _contained_meshes(visual, roots, urdf)
     return model, visual
+
+
+#: The mesh files a visual may name (what the replay draws).
+MESH_SUFFIXES = (".dae", ".obj", ".stl")
+
+
+def _contained_meshes(visual: pin.GeometryModel, roots: Sequence[Path], urdf: Path) -> pin.GeometryModel:
+    """``visual`` without the objects whose mesh is not a mesh file inside one of ``roots`` (one warning each).
+
+    A URDF names its meshes by path; a path that leaves the URDF's package (``../../elsewhere/x.stl``), that is not
+    a mesh (``/etc/passwd``) or that does not exist is never read: the replay embeds the files it draws, so such a
+    path would copy an arbitrary file into ``replay.html``. The roots are the ``package://`` folders and the folder
+    above the URDF's (a ROS package's ``urdf/`` beside its ``meshes/``).
+    """
+    kept = pin.GeometryModel()
+    for obj in visual.geometryObjects:
+        mesh = obj.meshPath
+        if mesh and not mesh.startswith(("BOX", "SPHERE", "CYLINDER", "CAPSULE")) and Path(mesh).suffix:
+            path = Path(mesh).resolve()
+            inside = any(path.is_relative_to(root) for root in roots)
+            if not (inside and path.suffix.lower() in MESH_SUFFIXES and path.is_file()):
+                reason = "outside the URDF's package" if not inside else "not a mesh file that exists"
+                warnings.warn(f"{urdf}: visual {obj.name!r} dropped: its mesh {mesh} is {reason}", NsppcWarning,
+                              stacklevel=3)  # fmt: skip
+                continue
+        kept.addGeometryObject(obj)
+    return kept
 
 
 def load_example(
