@@ -79,7 +79,11 @@ def test_broken_urdf_through_the_cli(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert status == 1 and err.count("\n") == 1 and "link2" in err and "mass" in err, err
 
 
-def test_interrupted_run_leaves_no_partial_file(tmp_path: Path) -> None:
+@pytest.mark.parametrize(("sig", "status", "said"), [
+    (signal.SIGINT, 130, "nsppc: interrupted"),
+    (signal.SIGTERM, 143, "nsppc: terminated (SIGTERM)"),  # issue 27: exit 143 without a word
+])  # fmt: skip
+def test_interrupted_run_leaves_no_partial_file(tmp_path: Path, sig: int, status: int, said: str) -> None:
     out = tmp_path / "out"
     # 300 simulated seconds take well over the 4 s before the interrupt on any machine (about 10 s here)
     config = config_file(tmp_path, {"simulation.duration": 300.0})
@@ -91,8 +95,8 @@ def test_interrupted_run_leaves_no_partial_file(tmp_path: Path) -> None:
     )
     time.sleep(4.0)  # imports and the first step take about 1 s
     assert process.poll() is None, process.communicate()
-    os.kill(process.pid, signal.SIGINT)
+    os.kill(process.pid, sig)
     _, err = process.communicate(timeout=60)
-    assert process.returncode == 130 and err.strip().endswith("nsppc: interrupted")
+    assert process.returncode == status and err.strip().endswith(said)
     left = sorted(p.name for p in out.rglob("*")) if out.exists() else []
     assert left == [], left  # files are written whole at the end (atomically), or not at all

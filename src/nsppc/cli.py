@@ -8,7 +8,9 @@ with 130 (:data:`EPILOG` lists them, and the files each command writes, in ``nsp
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -170,14 +172,8 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    import signal
-
     from nsppc.sweep import SweepSpecError, run_sweep
 
-    def stop(signum: int, frame: object) -> None:  # a batch system's SIGTERM stops the sweep as Ctrl-C does
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGTERM, stop)
     try:
         result = run_sweep(
             shipped(args.spec, sweeps=True),
@@ -238,7 +234,8 @@ exit status:
   3    run: the simulation diverged (its partial log.npz and metrics.json are written all the same)
   4    check: the predicted joint torques do not fit simulation.torque_limits or torque_rate_limit
   5    sweep: some runs failed (their rows say why; --resume runs them again)
-  130  interrupted (Ctrl-C; SIGTERM too for sweep)
+  130  interrupted (Ctrl-C)
+  143  terminated (SIGTERM): stopped as by Ctrl-C
 
 files written:
   run     DIR/log.npz (the whole run), metrics.json, the PNG plots (phase, errors, hold_errors, torques,
@@ -343,15 +340,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     warnings.showwarning = _show_warning
     handler: Callable[[argparse.Namespace], int] = args.handler
+    if threading.current_thread() is threading.main_thread():  # a batch system's SIGTERM stops as Ctrl-C does
+        signal.signal(signal.SIGTERM, _terminate)
     try:
         return handler(args)
     except NsppcError as error:
         message = "; ".join(line.strip() for line in str(error).splitlines() if line.strip())
         print(f"nsppc: error: {message}", file=sys.stderr)
         return 1
+    except Terminated:
+        print("nsppc: terminated (SIGTERM)", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print("nsppc: interrupted", file=sys.stderr)
         return 130
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the command runs: it unwinds as Ctrl-C does (outputs kept consistent, clusters closed)."""
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated
 
 
 if __name__ == "__main__":
