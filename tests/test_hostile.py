@@ -196,3 +196,28 @@ def test_a_visual_that_cannot_be_loaded_is_said_so(tmp_path: Path) -> None:
     with pytest.warns(NsppcWarning, match=r"(its visual meshes could not be loaded|dropped: its mesh /etc/passwd)"):
         robot = Robot.from_urdf(urdf, "ee", "xy")
     assert robot.visual_model is None or all("passwd" not in o.meshPath for o in robot.visual_model.geometryObjects)
+
+
+@pytest.mark.parametrize(
+    ("section", "key", "value", "message"),
+    [
+        ("funnel", "rho_inf", [0.01, 0.01, 0.01], r"funnel.rho_inf: expected one value or 2 \(one per row of the"),
+        ("simulation", "duration", 1e9, r"simulation.duration: 1e\+09 s at dt 0.001 s is 1e\+12 steps, whose log"),
+        ("controller", "k1", float("inf"), r"controller: k1 must be finite and > 0 \[1/s\], got inf"),
+    ],
+)
+def test_values_out_of_range_are_named_before_the_run(section: str, key: str, value: object, message: str) -> None:
+    data = paper()
+    data[section] = {**(PAPER.get(section) or {}), key: value}
+    with pytest.raises(ConfigError, match=message):
+        build_scenario(parse_config(data, ROOT / "configs", "test"))
+
+
+def test_a_number_too_long_to_read_is_a_config_error(tmp_path: Path) -> None:
+    from nsppc.config import load_config
+
+    file = tmp_path / "long.yaml"
+    text = yaml.safe_dump(paper()).replace("simulation:\n", "simulation:\n  seed: " + "9" * 5000 + "\n", 1)
+    file.write_text(text)
+    with pytest.raises(ConfigError, match=r"long.yaml: a value cannot be read: Exceeds the limit \(4300 digits\)"):
+        load_config(file)

@@ -85,7 +85,7 @@ def test_broken_urdf_through_the_cli(tmp_path: Path, capsys: pytest.CaptureFixtu
 ])  # fmt: skip
 def test_interrupted_run_leaves_no_partial_file(tmp_path: Path, sig: int, status: int, said: str) -> None:
     out = tmp_path / "out"
-    # 300 simulated seconds take well over the 4 s before the interrupt on any machine (about 10 s here)
+    # 300 simulated seconds take well over the 6 s before the interrupt on any machine (about 10 s here)
     config = config_file(tmp_path, {"simulation.duration": 300.0})
     process = subprocess.Popen(
         [sys.executable, "-m", "nsppc", "run", str(config), "--out", str(out)],
@@ -93,10 +93,10 @@ def test_interrupted_run_leaves_no_partial_file(tmp_path: Path, sig: int, status
         stderr=subprocess.PIPE,
         text=True,
     )
-    time.sleep(4.0)  # imports and the first step take about 1 s
+    time.sleep(6.0)  # imports and the first step take about 1 s (more on a loaded machine: a signal during a compile)
     assert process.poll() is None, process.communicate()
     os.kill(process.pid, sig)
     _, err = process.communicate(timeout=60)
-    assert process.returncode == status and err.strip().endswith(said)
+    assert process.returncode == status and err.strip().endswith(said), err
     left = sorted(p.name for p in out.rglob("*")) if out.exists() else []
     assert left == [], left  # files are written whole at the end (atomically), or not at all

@@ -124,6 +124,8 @@ def read_yaml(text: str, file: Path) -> Any:
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
         problem = getattr(error, "problem", None) or str(error).splitlines()[0]
         raise ConfigError(f"{file}: invalid YAML{where}: {problem}") from None
+    except ValueError as error:  # Python's limit on the digits of an int read from text (4300), and the like
+        raise ConfigError(f"{file}: a value cannot be read: {str(error).split(';')[0]}") from None
 
 
 def _first_line(text: str, error: DuplicateKeyError, key: str) -> str:

@@ -73,8 +73,15 @@ class FunnelSpec:
         ``orientation_rho_inf`` to the three orientation rows [rad]; other specs are returned unchanged.
 
         Raises:
-            FunnelError: A single fixed ``rho0`` for the pose task (its rows have different units).
+            FunnelError: A single fixed ``rho0`` for the pose task (its rows have different units), or ``rho_inf``
+                or ``rho0`` with neither one value nor one per task row.
         """
+        for name in ("rho_inf", "rho0"):
+            value = getattr(self, name)
+            if value is not None and np.size(value) not in (1, task_dim):
+                raise FunnelError(
+                    f"funnel.{name}: expected one value or {task_dim} (one per row of the task), got {np.size(value)}"
+                )
         if task_dim != 6 or np.size(self.rho_inf) != 1:
             return self
         if self.rho0 is not None and np.size(self.rho0) == 1:

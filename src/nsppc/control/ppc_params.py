@@ -75,7 +75,8 @@ def diagonal_gain(value: Gain, size: int, name: str) -> FloatArray:
 
 def _positive(value: float, name: str, unit: str) -> None:
     if not (np.isfinite(value) and value > 0):
-        raise ControllerError(f"{name} must be > 0 {unit}, got {value}")
+        finite = "" if np.isfinite(value) or np.isnan(value) else "finite and "  # inf is > 0: say what is wrong
+        raise ControllerError(f"{name} must be {finite}> 0 {unit}, got {value}")
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ from nsppc.errors import SimulationError
 from nsppc.sim.actuators import RATE_LIMITED, limit_kernel
 from nsppc.sim.simlog import MetaValue, SimLog
 
-__all__ = ["Recorder"]
+__all__ = ["Recorder", "log_bytes"]
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 BoolArray = np.ndarray[Any, np.dtype[np.bool_]]
@@ -115,6 +115,16 @@ def _log_step(
 #: Keys of the diagnostics store that hold the row table of :class:`Diagnostics` and its layout (not logged).
 _TABLE, _LAYOUT = "\0table", "\0layout"
 _NO_TABLE, _NO_ROW = np.empty((0, 0)), np.empty(0)
+
+
+def log_bytes(steps: int, nq: int, nv: int, m: int) -> int:
+    """About how much memory the log of a run of ``steps`` control steps takes [bytes], before it starts.
+
+    :class:`Recorder`'s own arrays (time, q, the four joint rows, x, the saturation flags) and the time list, plus
+    an allowance for the controller's diagnostics of ``3 nv + 8 m + 16`` numbers a step (PPC's are about that).
+    """
+    per_step = 8 * (1 + nq + 4 * nv + m) + 2 + 40 + 8 * (3 * nv + 8 * m + 16)
+    return int(steps) * per_step
 
 
 class Recorder:
