@@ -221,3 +221,25 @@ def test_a_number_too_long_to_read_is_a_config_error(tmp_path: Path) -> None:
     file.write_text(text)
     with pytest.raises(ConfigError, match=r"long.yaml: a value cannot be read: Exceeds the limit \(4300 digits\)"):
         load_config(file)
+
+
+def _yaml_blocks(markdown: Path) -> list[str]:
+    import re
+
+    return re.findall(r"```yaml\n(.*?)```", markdown.read_text(), flags=re.S)
+
+
+@pytest.mark.parametrize("page", sorted((ROOT / "docs").glob("*.md")), ids=lambda p: p.name)
+def test_every_sweep_example_in_the_docs_expands_as_written(page: Path, tmp_path: Path) -> None:
+    from nsppc.sweep.runner import prepare
+
+    examples = [block for block in _yaml_blocks(page) if block.lstrip().startswith("base:")]
+    (tmp_path / "configs").symlink_to(ROOT / "configs")  # the examples name ../configs/... from docs/
+    (tmp_path / "docs").mkdir()
+    for i, example in enumerate(examples):
+        file = tmp_path / "docs" / f"example{i}.yaml"
+        file.write_text(example)
+        _, experiments = prepare(file)
+        assert experiments, f"{page.name}: example {i} expands to no run"
+    if page.name == "sweep.md":
+        assert examples, "docs/sweep.md shows a sweep file"
