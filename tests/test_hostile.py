@@ -243,3 +243,12 @@ def test_every_sweep_example_in_the_docs_expands_as_written(page: Path, tmp_path
         assert experiments, f"{page.name}: example {i} expands to no run"
     if page.name == "sweep.md":
         assert examples, "docs/sweep.md shows a sweep file"
+
+
+def test_nsppc_info_counts_q0_as_a_config_gives_it() -> None:
+    from nsppc.model.info import describe
+
+    text = describe("panda")  # issue 27: 'nq 9 (numbers in q0 ...)' while the configs give 7 (fingers locked)
+    assert "  nq 7 (numbers in q0), nv 7 (velocities, torques)" in text.splitlines()
+    assert "(nq 9, nv 9 with none locked: robot.locked_joints: [])" in text.splitlines()[0]
+    assert "panda_finger_joint1: " not in text and "panda_joint7: revolute, q[6]" in text

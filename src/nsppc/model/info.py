@@ -12,7 +12,7 @@ from pathlib import Path
 import pinocchio as pin
 
 from nsppc.errors import URDFError
-from nsppc.model.loading import EXAMPLE_DEFAULTS, load_example, load_urdf
+from nsppc.model.loading import EXAMPLE_DEFAULTS, load_example, load_urdf, reduce_model
 
 __all__ = ["continuous_joints", "describe", "effort_unit", "example_names"]
 
@@ -64,9 +64,12 @@ def describe(target: str) -> str:
         head = f"{target}: URDF"
     else:
         frame, locked = EXAMPLE_DEFAULTS.get(target, ("(none: give robot.ee_frame)", ()))
-        model = load_example(target, frame, None)[0]
+        full = load_example(target, frame, None)[0]
+        model = reduce_model(target, pin.Model(full), None, locked, None)[0]  # what a config gets by default
         head = f"{target}: example robot, default ee_frame {frame}, locked by default: {', '.join(locked) or 'none'}"
-    counts = f"  nq {model.nq} (numbers in q0, before locking joints), nv {model.nv} (velocities, torques)"
+        if locked:
+            head += f" (nq {full.nq}, nv {full.nv} with none locked: robot.locked_joints: [])"
+    counts = f"  nq {model.nq} (numbers in q0), nv {model.nv} (velocities, torques)"
     lines = [head, counts, "  joints:"]
     for joint, name in zip(list(model.joints)[1:], list(model.names)[1:], strict=True):
         short = joint.shortname()
