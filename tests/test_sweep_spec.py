@@ -165,8 +165,8 @@ def test_the_table_keeps_rows_across_flushes_and_loads_them_back(tmp_path: Path)
     table.add({"id": "a", "index": 0, "status": "error", "message": "boom"})
     assert pq.read_table(path).column("id").to_pylist() == ["a", "b"]
     again = ResultTable(path, schema)
-    assert again.load() == {"a", "b"}
-    assert again.rows[1]["controller.k1"] == 10 and again.rows[0]["message"] == "boom"
+    assert again.load() == {"b"}  # the ids that are done: a failed row is run again by --resume
+    assert again.rows[1]["controller.k1"] == 10 and again.rows[0]["message"] == "boom"  # but kept until then
 
 
 def test_metric_scalars_and_the_hold_summary() -> None:
