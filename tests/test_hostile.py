@@ -252,3 +252,22 @@ def test_nsppc_info_counts_q0_as_a_config_gives_it() -> None:
     assert "  nq 7 (numbers in q0), nv 7 (velocities, torques)" in text.splitlines()
     assert "(nq 9, nv 9 with none locked: robot.locked_joints: [])" in text.splitlines()[0]
     assert "panda_finger_joint1: " not in text and "panda_joint7: revolute, q[6]" in text
+
+
+def test_the_terminal_says_from_when_settling_is_timed_and_gives_no_fixed_compile_time(tmp_path: Path) -> None:
+    from nsppc.control.kernel_cache import compile_notice
+
+    data = paper()
+    data["reference"] = {**PAPER["reference"], "circle": {**PAPER["reference"]["circle"], "count": 2}}
+    data["output"] = {"html": False, "plots": False}
+    file = tmp_path / "one.yaml"
+    file.write_text(yaml.safe_dump(data))
+    result = subprocess.run(
+        [sys.executable, "-m", "nsppc", "run", str(file), "--out", str(tmp_path / "out")],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    hold = next(line for line in result.stdout.splitlines() if line.strip().startswith("hold 0:"))
+    assert hold.endswith(" s from the move's start") or hold.endswith("settle never")
+    notice = compile_notice()
+    assert notice is None or "about 15 s" not in notice

@@ -1,5 +1,5 @@
 # The paper's scenario over PPC's convergence rate k1 and a plant whose masses are off by up to ±20 %:
-# 4 x 5 = 20 runs of 30 s simulated (about 25 s on this 2-core machine with 2 workers).
+# 4 x 5 = 20 runs of 30 s simulated (25-60 s on a 2-core machine with 2 workers, more when it is loaded).
 #   .venv/bin/nsppc sweep configs/sweeps/paper_gains.yaml --out out/sweep_paper_gains
 base: ../paper_planar_step.yaml
 grid:

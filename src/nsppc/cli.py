@@ -78,7 +78,7 @@ def _run(args: argparse.Namespace) -> int:
         f"peak hold error {peak * 1e3:.3f} mm, max |tau| {m.max_torque:.1f} N m"
     )
     for h in holds:
-        settle = "never" if h.settle_time is None else f"{h.settle_time:.3f} s"
+        settle = "never" if h.settle_time is None else f"{h.settle_time:.3f} s from the move's start"
         print(
             f"  hold {h.index}: max {h.max_error * 1e3:.3f} mm, final {h.final_error * 1e3:.3f} mm, "
             f"null deflection {h.null_deflection:.4f} rad, settle {settle}"

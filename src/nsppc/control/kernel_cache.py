@@ -149,5 +149,8 @@ def compile_notice() -> str | None:
     if folder is not None and is_cached("law.control_step", folder):
         return None
     where = f"later runs load it from {folder}" if folder is not None else "no writable cache: set NUMBA_CACHE_DIR"
-    return f"nsppc: compiling the control step, once (about 15 s); {where}"
+    return (
+        f"nsppc: compiling the control step, once (13 s of CPU on an idle 2-core machine, several times that on a "
+        f"loaded one; the run starts when it is done); {where}"
+    )
 
