@@ -271,3 +271,22 @@ def test_the_terminal_says_from_when_settling_is_timed_and_gives_no_fixed_compil
     assert hold.endswith(" s from the move's start") or hold.endswith("settle never")
     notice = compile_notice()
     assert notice is None or "about 15 s" not in notice
+
+
+def test_plots_can_be_asked_for_when_the_config_turns_them_off(tmp_path: Path) -> None:
+    data = paper()
+    data["reference"] = {**PAPER["reference"], "circle": {**PAPER["reference"]["circle"], "count": 1}}
+    data["output"] = {"html": False, "plots": False}
+    file = tmp_path / "quiet.yaml"
+    file.write_text(yaml.safe_dump(data))
+
+    def run(*flags: str) -> set[str]:
+        out = tmp_path / ("out" + "".join(flags))
+        command = [sys.executable, "-m", "nsppc", "run", str(file), "--out", str(out), *flags]
+        assert subprocess.run(command, capture_output=True, text=True, timeout=600).returncode == 0
+        return {p.name for p in out.iterdir()}
+
+    assert "errors.png" not in run() and "errors.png" in run("--plots")
+    both = subprocess.run([sys.executable, "-m", "nsppc", "run", str(file), "--plots", "--no-plots"],
+                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert both.returncode == 2 and "not allowed with argument" in both.stderr

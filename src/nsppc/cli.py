@@ -67,7 +67,7 @@ def _run(args: argparse.Namespace) -> int:
     _compile_notice()
     out = Path(args.out) if args.out else Path("out") / config.name
     html = True if args.html else (False if args.no_html else None)
-    plots = False if args.no_plots else None
+    plots = False if args.no_plots else True if args.plots else None
     result = run_experiment(config, out, plots=plots, html=html, progress=ProgressBar(config.name))
     m = result.metrics
     holds = m.holds
@@ -269,7 +269,9 @@ def build_parser() -> argparse.ArgumentParser:
     group = run.add_mutually_exclusive_group()
     group.add_argument("--html", action="store_true", help="write replay.html (default: the config's output.html)")
     group.add_argument("--no-html", action="store_true", help="do not write replay.html")
-    run.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    plots = run.add_mutually_exclusive_group()
+    plots.add_argument("--plots", action="store_true", help="write the PNG plots (default: the config's output.plots)")
+    plots.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
     run.set_defaults(handler=_run)
     check = commands.add_parser(
         "check",
