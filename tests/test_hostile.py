@@ -290,3 +290,18 @@ def test_plots_can_be_asked_for_when_the_config_turns_them_off(tmp_path: Path) -
     both = subprocess.run([sys.executable, "-m", "nsppc", "run", str(file), "--plots", "--no-plots"],
                           capture_output=True, text=True, timeout=60)  # fmt: skip
     assert both.returncode == 2 and "not allowed with argument" in both.stderr
+
+
+def test_a_bad_base_config_of_a_sweep_is_named(tmp_path: Path) -> None:
+    from nsppc.sweep.runner import prepare
+    from nsppc.sweep.spec import SweepSpecError
+
+    base = paper()
+    base["bogus_key"] = 1
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    (tmp_path / "sweep.yaml").write_text(yaml.safe_dump({"base": "base.yaml", "grid": {"controller.k1": [5, 10]}}))
+    with pytest.raises(SweepSpecError) as error:
+        prepare(tmp_path / "sweep.yaml")
+    keys = "controller, disturbances, funnel, name, obstacles, output, reference, robot, simulation"
+    expected = f"base config {tmp_path / 'base.yaml'}: bogus_key: unknown key; valid keys here: {keys}"
+    assert error.value.lines == [expected]

@@ -114,8 +114,8 @@ def _check_keys(spec: SweepSpec, controllers: tuple[str, ...]) -> None:
         note = "" if controller == _base_type(spec) else f" (with controller {controller})"
         try:
             _parse(spec, _with_controller(spec, controller))
-        except ConfigError as error:
-            problems[_first_line(error) + note] = None
+        except ConfigError as error:  # the base config itself, before any swept value: say which file
+            problems[f"base config {spec.base}: {_first_line(error)}{note}"] = None
             continue
         for key, values in _candidates(spec).items():
             for value in values:
