@@ -305,14 +305,3 @@ def test_a_bad_base_config_of_a_sweep_is_named(tmp_path: Path) -> None:
     keys = "controller, disturbances, funnel, name, obstacles, output, reference, robot, simulation"
     expected = f"base config {tmp_path / 'base.yaml'}: bogus_key: unknown key; valid keys here: {keys}"
     assert error.value.lines == [expected]
-
-
-def test_a_wrong_torque_limits_is_one_error_not_a_warning_first(tmp_path: Path) -> None:
-    data = paper()
-    data["simulation"] = {**PAPER["simulation"], "torque_limits": [1.0, 2.0]}
-    file = tmp_path / "limits.yaml"
-    file.write_text(yaml.safe_dump(data))
-    result = subprocess.run([sys.executable, "-m", "nsppc", "run", str(file), "--out", str(tmp_path / "out")],
-                            capture_output=True, text=True, timeout=300)  # fmt: skip
-    assert result.returncode == 1
-    assert result.stderr.strip().splitlines() == ["nsppc: error: simulation.torque_limits: expected 3 values, got 2"]

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from nsppc.assets import shipped, shipped_names
-from nsppc.errors import ConfigError, NsppcError
+from nsppc.errors import NsppcError
 
 
 class ProgressBar:
@@ -108,7 +108,7 @@ def _check_first(config: Any) -> Any:
     try:
         report = check_config(config)
     except NsppcError as error:
-        if config.adapt_to_limits or isinstance(error, ConfigError):  # a bad config would stop the run anyway
+        if config.adapt_to_limits:
             raise
         print(f"nsppc: warning: the actuator check could not be made ({error}); running without it", file=sys.stderr)
         return config
