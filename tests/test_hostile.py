@@ -305,3 +305,21 @@ def test_a_bad_base_config_of_a_sweep_is_named(tmp_path: Path) -> None:
     keys = "controller, disturbances, funnel, name, obstacles, output, reference, robot, simulation"
     expected = f"base config {tmp_path / 'base.yaml'}: bogus_key: unknown key; valid keys here: {keys}"
     assert error.value.lines == [expected]
+
+
+def test_a_signal_landing_in_a_callback_from_c_still_stops_as_a_signal(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # Seen in CI on a loaded machine: SIGTERM arrived while Numba unpickled its cache, and Python reported it as
+    # SystemError('... returned a result with an exception set') caused by the signal's exception: a traceback.
+    from nsppc import cli
+
+    def interrupted_in_c(args: object) -> int:
+        try:
+            raise cli.Terminated
+        except cli.Terminated as signal_error:
+            raise SystemError("<function _numba_unpickle> returned a result with an exception set") from signal_error
+
+    monkeypatch.setattr(cli, "_info", interrupted_in_c)
+    assert cli.main(["info"]) == 143
+    assert capsys.readouterr().err.strip() == "nsppc: terminated (SIGTERM)"

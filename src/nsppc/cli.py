@@ -350,12 +350,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         message = "; ".join(line.strip() for line in str(error).splitlines() if line.strip())
         print(f"nsppc: error: {message}", file=sys.stderr)
         return 1
-    except Terminated:
+    except KeyboardInterrupt as interrupt:
+        return _interrupted(interrupt)
+    except SystemError as error:  # a signal that landed in a callback from C (Numba loading its cache, say)
+        if not isinstance(error.__cause__, KeyboardInterrupt):
+            raise
+        return _interrupted(error.__cause__)
+
+
+def _interrupted(interrupt: KeyboardInterrupt) -> int:
+    """Say how the command was stopped; its exit status (143 for SIGTERM, 130 for Ctrl-C)."""
+    if isinstance(interrupt, Terminated):
         print("nsppc: terminated (SIGTERM)", file=sys.stderr)
         return 143
-    except KeyboardInterrupt:
-        print("nsppc: interrupted", file=sys.stderr)
-        return 130
+    print("nsppc: interrupted", file=sys.stderr)
+    return 130
 
 
 class Terminated(KeyboardInterrupt):
