@@ -254,14 +254,18 @@ def test_nsppc_info_counts_q0_as_a_config_gives_it() -> None:
     assert "panda_finger_joint1: " not in text and "panda_joint7: revolute, q[6]" in text
 
 
-def test_the_terminal_says_from_when_settling_is_timed_and_gives_no_fixed_compile_time(tmp_path: Path) -> None:
-    from nsppc.control.kernel_cache import compile_notice
-
+def _quiet_run_config(tmp_path: Path, name: str, setpoints: int) -> Path:
+    """The paper's scenario with ``setpoints`` set points, no plots and no replay, written to ``tmp_path/name``."""
     data = paper()
-    data["reference"] = {**PAPER["reference"], "circle": {**PAPER["reference"]["circle"], "count": 2}}
+    data["reference"] = {**PAPER["reference"], "circle": {**PAPER["reference"]["circle"], "count": setpoints}}
     data["output"] = {"html": False, "plots": False}
-    file = tmp_path / "one.yaml"
+    file = tmp_path / name
     file.write_text(yaml.safe_dump(data))
+    return file
+
+
+def test_the_terminal_says_from_when_settling_is_timed(tmp_path: Path) -> None:
+    file = _quiet_run_config(tmp_path, "one.yaml", 2)
     result = subprocess.run(
         [sys.executable, "-m", "nsppc", "run", str(file), "--out", str(tmp_path / "out")],
         capture_output=True, text=True, timeout=600,
@@ -269,16 +273,10 @@ def test_the_terminal_says_from_when_settling_is_timed_and_gives_no_fixed_compil
     assert result.returncode == 0, result.stderr
     hold = next(line for line in result.stdout.splitlines() if line.strip().startswith("hold 0:"))
     assert hold.endswith(" s from the move's start") or hold.endswith("settle never")
-    notice = compile_notice()
-    assert notice is None or "about 15 s" not in notice
 
 
 def test_plots_can_be_asked_for_when_the_config_turns_them_off(tmp_path: Path) -> None:
-    data = paper()
-    data["reference"] = {**PAPER["reference"], "circle": {**PAPER["reference"]["circle"], "count": 1}}
-    data["output"] = {"html": False, "plots": False}
-    file = tmp_path / "quiet.yaml"
-    file.write_text(yaml.safe_dump(data))
+    file = _quiet_run_config(tmp_path, "quiet.yaml", 1)
 
     def run(*flags: str) -> set[str]:
         out = tmp_path / ("out" + "".join(flags))

@@ -74,6 +74,7 @@ def test_the_notice_is_given_until_the_control_step_is_cached(tmp_path: Path) ->
     folder, notice = ask()
     assert folder.startswith(str(tmp_path / "cache"))
     assert notice is not None and "compiling the control step, once" in notice and folder in notice
+    assert "about 15 s" not in notice and "several times that on a loaded one" in notice  # issue 27: no fixed figure
     (Path(folder) / "law.control_step-1.py311.nbi").write_bytes(b"index")  # as Numba leaves it after compiling
     assert ask() == (folder, None)
 
