@@ -66,12 +66,8 @@ class PPCController:
         reference: Set points or a trajectory for the end effector.
         params: Gains and funnel.
 
-    Diagnostics of each step: ``e``, ``rho``, ``lower``, ``upper``, ``xi``, ``z``, ``lam``, ``tau_hat`` (the
-    observer's ``τ̂_d``), ``task_force_hat`` (``J#ᵀ τ̂``, the estimate's task-space force), ``margin`` (smallest
-    distance to a funnel bound divided by ρ), ``inside`` (1.0 or 0.0), ``V`` (``½ξᵀPξ + ½zᵀMx z``, the task
-    Lyapunov terms the controller can compute; add ``½ τ̃ᵀ Γ τ̃`` with the true ``τ_d`` for the full function),
-    ``V_null`` (``½λᵀMλλ + ½q̃ᵀKv q̃ + U``), ``sigma_min`` (of ``J``), ``singular`` (1.0: inverses damped), ``segment``
-    (the set point's index), ``widenings`` (funnel widenings so far), ``saturated`` (1.0: torque clipped).
+    Diagnostics of each step: those of :data:`nsppc.control.ppc.law_data.DIAGNOSTICS` (names, sizes and
+    meanings; ``e``, ``rho``, ``xi``, ``z``, ``tau_hat``, ``margin``, ``inside``, ``V``, ``saturated``, …).
     """
 
     name = "ppc"
@@ -187,26 +183,25 @@ class PPCController:
         n, m = self.robot.nv, self.robot.task_dim
         r = n - m
         assert self.posture_gains is not None  # made by reset, before this
-        self._gains: dict[str, Any] = {
-            "P": np.array(self.P, dtype=float),
-            "Kp": np.eye(m) if self._kp is None else np.array(self._kp, dtype=float),
-            "fixed_kp": self._kp is not None,
-            "kp_rate": float(p.kp_rate),
-            "k1": float(p.k1),
+        self._gains = law_data.gains_record(  # and the params' law gains: k1, kp_rate (params.law_gain)
+            p,
+            P=np.array(self.P, dtype=float),
+            Kp=np.eye(m) if self._kp is None else np.array(self._kp, dtype=float),
+            fixed_kp=self._kp is not None,
             **dataclasses.asdict(self.posture_gains),  # Kv, D_floor and the joint-limit potential (§6.1)
-            "Klam": np.zeros((r, r)) if self._klam is None else np.array(self._klam, dtype=float),
-            "fixed_klam": self._klam is not None,
-            "null_rate": 2.0 * p.null_damping * p.null_frequency,  # Kλ = 2ζω Mλ (docs/derivation.md §1)
-            "Gamma_inv": np.ascontiguousarray(self.observer.gain_matrix, dtype=float),
-            "observer": int(self.observer.kind),
-            "observer_rate": float(self.observer.rate),
-            "limits": np.full(n, np.inf) if self._limits is None else np.array(self._limits, dtype=float),
-            "rate_limits": self._rate_limits.copy(),  # [N m/s], inf for none
-            "threshold": float(p.singularity.threshold),
-            "max_damping": float(p.singularity.max_damping),
-            "decay": float(self.funnel_spec.decay),
-            "delta": float(self.funnel_spec.delta),
-        }
+            Klam=np.zeros((r, r)) if self._klam is None else np.array(self._klam, dtype=float),
+            fixed_klam=self._klam is not None,
+            null_rate=2.0 * p.null_damping * p.null_frequency,  # Kλ = 2ζω Mλ (docs/derivation.md §1)
+            Gamma_inv=self.observer.gain_matrix,
+            observer=self.observer.kind,
+            observer_rate=self.observer.rate,
+            limits=np.full(n, np.inf) if self._limits is None else np.array(self._limits, dtype=float),
+            rate_limits=self._rate_limits.copy(),  # [N m/s], inf for none
+            threshold=p.singularity.threshold,
+            max_damping=p.singularity.max_damping,
+            decay=self.funnel_spec.decay,
+            delta=self.funnel_spec.delta,
+        )
         self._state: dict[str, Any] = {
             "rho0": np.zeros(m),
             "rho_inf": np.zeros(m),
@@ -222,8 +217,6 @@ class PPCController:
         self._tau_null = np.zeros(n)
         self._position_rows = self.robot.position_rows
         self._vector_space = self.robot.is_vector_space
-        self._margin_index = self._layout["margin"][0]
-        self._inside_index = self._layout["inside"][0]
         self._followed = False
         self._clamps = p.funnel_recovery == "clamp"  # else the step reports OUTSIDE and the funnel widens
         self._bind()
@@ -243,10 +236,10 @@ class PPCController:
             support=self.robot.frame_support, posture=np.ascontiguousarray(posture, dtype=float),
             vector_space=self.robot.is_vector_space,
         )  # fmt: skip
-        views = {name: self._diagnostics[start : start + max(size, 1)] for name, (start, size) in self._layout.items()}
-        out = law_data.new_outputs(tau=self._tau, tau_null=self._tau_null, **views)
+        self._out = law_data.outputs_record(self._tau, self._tau_null, self._diagnostics, n, self.robot.task_dim)
         self._law_state = law_data.new_state(**self._state, clamp=self._clamps, follow=self._followed)
-        gains, work = law_data.new_gains(**self._gains), new_work(n, self.robot.task_dim)
+        work = new_work(n, self.robot.task_dim)
+        gains, out = law_data.new_gains(self._gains), law_data.new_outputs(self._out)
         self._law = law_data.new_law(gains, model, self._law_state, out, work)
         if self.funnel is not None:  # a restored controller goes on with its funnel
             self._restart(self.funnel)
@@ -254,7 +247,7 @@ class PPCController:
         self._reference_sample: RefSample | None = None
         self._reference: Any = None
 
-    _RECORDS = ("_law", "_law_state", "_reference", "_reference_sample")  # compiled: remade, not copied
+    _RECORDS = ("_law", "_law_state", "_out", "_reference", "_reference_sample")  # compiled: remade, not copied
 
     def __getstate__(self) -> dict[str, Any]:
         """The controller without its compiled records (for ``copy.deepcopy`` and pickle; :meth:`__setstate__`)."""
@@ -274,7 +267,7 @@ class PPCController:
     def live_posture(self) -> LivePosture:
         """The posture arrays the next step reads, to be changed in place (:mod:`nsppc.control.ppc.reaction`)."""
         g = self._gains  # the arrays the step's records hold (made at reset)
-        return LivePosture(self.posture, g["Kv"], g["limit_low"], g["limit_high"], g["K_floor"].copy())
+        return LivePosture(self.posture, g.Kv, g.limit_low, g.limit_high, g.K_floor.copy())
 
     @property
     def null_space_torque(self) -> FloatArray:
@@ -357,17 +350,16 @@ class PPCController:
         step is reported against the funnel it violated.
         """
         check_measured_state(q, v, t)
-        diagnostics = self._diagnostics
+        out = self._out  # the step's diagnostics, by name
         self.widenings += 1
         self._rho_inf_scale *= self.params.widen_factor
         e = self._error(q, v, ref)
         self._start_funnel(dataclasses.replace(self._active_spec(), rho0=None).start(t, e))
         law_data.set_recovery(self._law_state, True, float(self.widenings))  # the restarted funnel holds the error
-        margin = diagnostics[self._margin_index]
+        margin = float(out.margin[0])
         status = int(law.control_step(self._law, reference, v, q_or_error, t, dt))
         law_data.set_recovery(self._law_state, self._clamps, float(self.widenings))
-        diagnostics[self._margin_index] = margin
-        diagnostics[self._inside_index] = 0.0
+        out.margin[0], out.inside[0] = margin, 0.0
         return status
 
     def _hold(self, t: float, q: FloatArray, v: FloatArray, dt: float) -> None:

@@ -2,18 +2,23 @@
 
 The step works on five records, each a set of named arrays and numbers, gathered in one :data:`Law`:
 
-* ``gains``: what :class:`nsppc.control.ppc.PPCController` fixes at reset (``P``, ``Kp``, ``Kv``, ``Γ⁻¹``, …);
+* ``gains``: what :class:`nsppc.control.ppc.PPCController` fixes at reset (``P``, ``Kp``, ``Kv``, ``Γ⁻¹``, …), a
+  named tuple of the fields :data:`RESET_GAINS` declares and the :class:`nsppc.control.ppc.PPCParams` fields that
+  the step reads as they are (:func:`nsppc.control.ppc.params.law_gain`: ``k1``, ``kp_rate``);
 * ``model``: the robot's terms of the current state, as live views into its Pinocchio ``Data`` (``M``, ``C``,
   ``g``, the joint Jacobians) and the end-effector frame's fixed placement in its parent joint;
 * ``state``: what carries from one step to the next (the funnel, the null-space basis, the observer, the torque);
-* ``out``: the torque, the null-space torque and the diagnostics, as views into the arrays the controller returns;
+* ``out``: the torque, the null-space torque and the diagnostics (:data:`DIAGNOSTICS`), a named tuple of views
+  into the arrays the controller returns;
 * ``work``: the step's intermediate quantities, by name (:data:`WORK_FIELDS`), so that the step allocates nothing.
 
 The reference of each step is a record too (:func:`new_reference`; :func:`new_position_reference`, without an
-orientation, for a position task). Compiled, each record is a Numba ``StructRef`` (a mutable struct handed by
-reference, so the step's call passes one object instead of tens of arrays); with ``NUMBA_DISABLE_JIT=1`` the same
-constructors return plain Python objects with the same attributes, and the same source of the step runs on them
-uncompiled.
+orientation, for a position task). The two records the step only reads (``gains``; ``out``, whose arrays it
+writes into) are named tuples made in Python from their schema (:class:`nsppc.numerics.records.Field`), which also
+gives their Numba type and their docs. The others are Numba ``StructRef`` records (mutable structs handed by
+reference, so the step's call passes one object instead of tens of arrays) made by compiled constructors; with
+``NUMBA_DISABLE_JIT=1`` those return plain Python objects with the same attributes, and the same source of the step
+runs on them uncompiled.
 """
 
 from __future__ import annotations
@@ -24,35 +29,144 @@ from numba import types
 from numba.experimental import structref
 
 from nsppc.control.ppc.law_work import WORK
+from nsppc.control.ppc.params import PPCParams, law_gain_names
+from nsppc.errors import ControllerError
 from nsppc.numerics.linalg import kernel
-from nsppc.numerics.records import COMPILED, Record, any_matrix, any_vector, matrix, new, record_type, vector
+from nsppc.numerics.records import (
+    COMPILED,
+    Field,
+    Record,
+    any_matrix,
+    any_vector,
+    matrix,
+    new,
+    record_type,
+    schema_record,
+    tuple_record,
+    tuple_value,
+    vector,
+)
 
 FloatArray = Any  # the records' fields are NumPy arrays; Numba types them below
 
-#: The diagnostics of a PPC step, in the order of their flat vector: name and size (0 for a scalar).
-_DIAGNOSTICS = ("e", "rho", "lower", "upper", "xi", "z", "lam", "tau_hat", "task_force_hat", "margin", "inside",
-                "V", "V_null", "sigma_min", "singular", "segment", "widenings", "saturated")  # fmt: skip
+#: The diagnostics of a PPC step, in the order of their flat vector (:class:`nsppc.control.protocol.Diagnostics`):
+#: name → size (``"m"`` a task row each, ``"n"`` a joint each, ``"r"`` a null-space coordinate each, ``""`` a scalar)
+#: and meaning. The step writes each into the ``out`` record's field of the same name (:func:`outputs_record`).
+DIAGNOSTICS: dict[str, tuple[str, str]] = {
+    "e": ("m", "the task error [m, rad]"),
+    "rho": ("m", "the funnel ρ (eq. 19) [m, rad]"),
+    "lower": ("m", "the funnel's lower bound on e (eq. 20) [m, rad]"),
+    "upper": ("m", "its upper bound [m, rad]"),
+    "xi": ("m", "the transformed error ξ (eqs. 22-23)"),
+    "z": ("m", "the residual velocity z = ė − ė_d (eq. 25)"),
+    "lam": ("r", "the null-space velocity λ = Z# q̇"),
+    "tau_hat": ("n", "the observer's estimate τ̂_d [N m]"),
+    "task_force_hat": ("m", "its task-space force J#ᵀτ̂ [N, N m]"),
+    "margin": ("", "the smallest distance to a funnel bound over ρ"),
+    "inside": ("", "1.0 inside the funnel, 0.0 outside"),
+    "V": ("", "½ξᵀPξ + ½zᵀMx z, the task Lyapunov terms the controller can compute (§7.1)"),
+    "V_null": ("", "½λᵀMλλ + ½q̃ᵀKv q̃ + U, the null space's"),
+    "sigma_min": ("", "the smallest singular value of J"),
+    "singular": ("", "1.0: the inverses were damped (§8)"),
+    "segment": ("", "the set point's index"),
+    "widenings": ("", "funnel widenings so far (§11)"),
+    "saturated": ("", "1.0: the torque was clipped"),
+}
 
 
 def diagnostics_layout(n: int, m: int) -> dict[str, tuple[int, int]]:
-    """Where each diagnostic lies in the flat vector of :class:`nsppc.control.protocol.Diagnostics`.
+    """Where each diagnostic of :data:`DIAGNOSTICS` lies in the flat vector of the step's diagnostics.
 
     Returns:
         Name → ``(start, size)``; a size of 0 marks a scalar (one entry, read as a float).
     """
-    sizes = {"lam": n - m, "tau_hat": n} | {name: m for name in ("e", "rho", "lower", "upper", "xi", "z",
-                                                                   "task_force_hat")}  # fmt: skip
+    sizes = {"m": m, "n": n, "r": n - m, "": 0}
     layout, start = {}, 0
-    for name in _DIAGNOSTICS:
-        size = sizes.get(name, 0)
+    for name, (size_name, _) in DIAGNOSTICS.items():
+        size = sizes[size_name]
         layout[name] = (start, size)
         start += max(size, 1)
     return layout
+
+#: The ``gains`` the controller works out at reset from the params and the robot (name → type and meaning). The
+#: record's other fields are :func:`nsppc.control.ppc.params.law_gain` fields of the params, each a float.
+RESET_GAINS: dict[str, Field] = {
+    "P": Field(vector, "barrier weights of V1 = ½ ξᵀ P ξ (m,) (docs/derivation.md §4)"),
+    "Kp": Field(matrix, "fixed task damping (m, m) [N s/m], used if fixed_kp"),
+    "fixed_kp": Field(types.boolean, "use Kp; else Kp = kp_rate · Mx(q) at each step"),
+    "Kv": Field(matrix, "posture stiffness (n, n) [N m/rad] (eq. 32), floored (PostureGains)"),
+    "Klam": Field(matrix, "fixed null-space damping Kλ (r, r), used if fixed_klam"),
+    "fixed_klam": Field(types.boolean, "use Klam; else Kλ = null_rate · Mλ(q)"),
+    "null_rate": Field(types.float64, "2 ζ ω of the default Kλ [1/s]"),
+    "Gamma_inv": Field(matrix, "Γ⁻¹ of the adaptive observer (n, n) (eq. 31)"),
+    "observer": Field(types.int64, "the observer's kind (nsppc.control.ppc.observers.ADAPTIVE, ...)"),
+    "observer_rate": Field(types.float64, "the momentum observer's rate K_O [1/s]"),
+    "limits": Field(vector, "torque limits (n,) [N m] (inf for none)"),
+    "rate_limits": Field(vector, "torque-rate limits (n,) [N m/s] (inf for none)"),
+    "threshold": Field(types.float64, "σ_min(J) below which the inverses are damped (§8)"),
+    "max_damping": Field(types.float64, "the damping μ at σ_min = 0 (§8)"),
+    "decay": Field(types.float64, "the funnel's decay rate a (eq. 19) [1/s]"),
+    "delta": Field(types.float64, "the funnel's asymmetry δ (eq. 20)"),
+    # the joint-limit potential and the stiffness floor (docs/derivation.md §6.1; PostureGains gives them)
+    "K_floor": Field(vector, "the floor's share ΔK of the diagonal of Kv (n,) [N m/rad or N/m]"),
+    "D_floor": Field(vector, "joint damping of the floor's share (n,) [N m s/rad or N s/m]"),
+    "max_floor_frequency": Field(types.float64, "the fastest null-space mode ω_max of the floor [rad/s] (inf: none)"),
+    "max_floor_rate": Field(types.float64, "the fastest damping rate c_max of its damping [1/s]"),
+    "limit_low": Field(vector, "lower − q_d per joint (n,) [rad or m] (-inf for none)"),
+    "limit_high": Field(vector, "upper − q_d per joint (n,) [rad or m] (inf for none)"),
+    "limit_margin": Field(vector, "the joint-limit potential's margin β per joint (n,) [rad or m]"),
+    "limit_stiffness": Field(vector, "its stiffness k per joint (n,) [N m/rad or N/m] (0: no potential)"),
+}
+#: The ``gains`` record's schema: the params' law gains (floats), then :data:`RESET_GAINS`.
+GAINS_SCHEMA: dict[str, Field] = {
+    name: Field(types.float64, f"PPCParams.{name}") for name in law_gain_names()
+} | RESET_GAINS
+#: The ``gains`` record: a named tuple (the step only reads it; the reaction writes into its posture arrays).
+LawGains = tuple_record("LawGains", GAINS_SCHEMA, __name__)
+
+
+def gains_record(params: PPCParams, **reset: Any) -> Any:
+    """The ``gains`` record of a reset: the params' law gains, and ``reset`` for every name of :data:`RESET_GAINS`.
+
+    Arrays already of float64 and C order are held, not copied (the reaction changes the posture's in place).
+
+    Raises:
+        ControllerError: ``reset`` misses a name of :data:`RESET_GAINS` or has one it does not declare.
+    """
+    if set(reset) != set(RESET_GAINS):
+        missing, unknown = sorted(set(RESET_GAINS) - set(reset)), sorted(set(reset) - set(RESET_GAINS))
+        raise ControllerError(f"gains_record: missing {missing}, not gains {unknown}")
+    values = {name: getattr(params, name) for name in law_gain_names()} | reset
+    return LawGains(**{name: tuple_value(field, values[name]) for name, field in GAINS_SCHEMA.items()})
+
+
+#: The ``out`` record: the step's torque, its null-space share, and a view into the diagnostics vector for each of
+#: :data:`DIAGNOSTICS` (a scalar's is one entry long).
+OUTPUTS_SCHEMA: dict[str, Field] = {
+    "tau": Field(vector, "the joint torque (n,) [N m]"),
+    "tau_null": Field(vector, "its null-space share M Z (λ̇_c − Ż# q̇) (n,) [N m] (eq. 32)"),
+} | {name: Field(vector, doc) for name, (_, doc) in DIAGNOSTICS.items()}
+LawOutputs = tuple_record("LawOutputs", OUTPUTS_SCHEMA, __name__)
+
+
+def outputs_record(tau: FloatArray, tau_null: FloatArray, diagnostics: FloatArray, n: int, m: int) -> Any:
+    """The ``out`` record on the controller's torque, null-space torque and diagnostics vector (views, not copies).
+
+    ``diagnostics`` is laid out as :func:`diagnostics_layout` gives for ``n`` joints and a task of dimension ``m``.
+    """
+    layout = diagnostics_layout(n, m)
+    views = {name: diagnostics[start : start + max(size, 1)] for name, (start, size) in layout.items()}
+    return LawOutputs(tau=tau, tau_null=tau_null, **views)
+
 
 if COMPILED:
 
     @structref.register
     class _GainsType(types.StructRef):
+        pass
+
+    @structref.register
+    class _OutputsType(types.StructRef):
         pass
 
     @structref.register
@@ -64,10 +178,6 @@ if COMPILED:
         pass
 
     @structref.register
-    class _OutputsType(types.StructRef):
-        pass
-
-    @structref.register
     class _ReferenceType(types.StructRef):
         pass
 
@@ -76,16 +186,16 @@ if COMPILED:
         pass
 
     class Gains(structref.StructRefProxy):
-        """A compiled ``gains`` record (Python reads its arrays where it made them)."""
+        """A compiled ``gains`` record (made from a :data:`LawGains` tuple by :func:`new_gains`)."""
+
+    class Outputs(structref.StructRefProxy):
+        """A compiled ``out`` record (made from a :data:`LawOutputs` tuple by :func:`new_outputs`)."""
 
     class Model(structref.StructRefProxy):
         """A compiled ``model`` record."""
 
     class State(structref.StructRefProxy):
         """A compiled ``state`` record."""
-
-    class Outputs(structref.StructRefProxy):
-        """A compiled ``out`` record."""
 
     class Reference(structref.StructRefProxy):
         """A compiled reference record."""
@@ -94,24 +204,13 @@ if COMPILED:
         """The compiled records of one controller: ``gains``, ``model``, ``state``, ``out``, ``work``."""
 
     for _type_class, _proxy in (
-        (_GainsType, Gains),
         (_ModelType, Model),
         (_StateType, State),
-        (_OutputsType, Outputs),
         (_ReferenceType, Reference),
         (_LawType, Law),
     ):
         structref.define_boxing(_type_class, _proxy)  # type: ignore[no-untyped-call]
 
-    GAINS = record_type(
-        _GainsType,
-        P=vector, Kp=matrix, fixed_kp=types.boolean, kp_rate=types.float64, k1=types.float64,
-        Kv=matrix, Klam=matrix, fixed_klam=types.boolean, null_rate=types.float64,
-        Gamma_inv=matrix, observer=types.int64, observer_rate=types.float64, limits=vector, rate_limits=vector,
-        threshold=types.float64, max_damping=types.float64, decay=types.float64, delta=types.float64,
-        limit_low=vector, limit_high=vector, limit_margin=vector, limit_stiffness=vector, K_floor=vector,
-        D_floor=vector, max_floor_frequency=types.float64, max_floor_rate=types.float64,
-    )  # fmt: skip
     MODEL = record_type(
         _ModelType,
         M=matrix, C_T=matrix, g=any_vector, joint_J=any_matrix, joint_Jdot=any_matrix,
@@ -124,13 +223,6 @@ if COMPILED:
         Zt=matrix, follow=types.boolean, V_sigma=matrix, observer=matrix, tau_previous=vector,
         widenings=types.float64, segment=types.float64,
     )  # fmt: skip
-    OUTPUTS = record_type(
-        _OutputsType,
-        tau=vector, tau_null=vector, e=vector, rho=vector, lower=vector, upper=vector, xi=vector,
-        z=vector, lam=vector, tau_hat=vector, task_force_hat=vector, margin=vector, inside=vector,
-        V=vector, V_null=vector, sigma_min=vector, singular=vector, segment=vector, widenings=vector,
-        saturated=vector,
-    )  # fmt: skip
     REFERENCE = record_type(
         _ReferenceType,
         x_d=any_vector, xdot_d=any_vector, xddot_d=any_vector, R_d=any_matrix, w_d=any_vector,
@@ -142,87 +234,26 @@ if COMPILED:
         _ReferenceType,
         x_d=any_vector, xdot_d=any_vector, xddot_d=any_vector, R_d=types.none, w_d=types.none, wdot_d=types.none,
     )  # fmt: skip
+    GAINS = schema_record(_GainsType, Gains, GAINS_SCHEMA)
+    OUTPUTS = schema_record(_OutputsType, Outputs, OUTPUTS_SCHEMA)
     LAW = record_type(_LawType, gains=GAINS, model=MODEL, state=STATE, out=OUTPUTS, work=WORK)
     _new = structref.new
 else:
     GAINS = MODEL = STATE = OUTPUTS = REFERENCE = POSITION_REFERENCE = LAW = None
-    Gains = Model = State = Outputs = Reference = Law = Record  # type: ignore[misc,assignment]
+    Model = State = Reference = Law = Record  # type: ignore[misc,assignment]
+    Gains, Outputs = LawGains, LawOutputs  # type: ignore[misc]  # uncompiled, the tuples are the records
 
 
 @kernel
-def new_gains(
-    P: FloatArray,
-    Kp: FloatArray,
-    fixed_kp: bool,
-    kp_rate: float,
-    k1: float,
-    Kv: FloatArray,
-    Klam: FloatArray,
-    fixed_klam: bool,
-    null_rate: float,
-    Gamma_inv: FloatArray,
-    observer: int,
-    observer_rate: float,
-    limits: FloatArray,
-    rate_limits: FloatArray,
-    threshold: float,
-    max_damping: float,
-    decay: float,
-    delta: float,
-    limit_low: FloatArray,
-    limit_high: FloatArray,
-    limit_margin: FloatArray,
-    limit_stiffness: FloatArray,
-    K_floor: FloatArray,
-    D_floor: FloatArray,
-    max_floor_frequency: float,
-    max_floor_rate: float,
-) -> Any:
-    """The ``gains`` record (call with keywords).
+def new_gains(gains: Any) -> Any:
+    """The compiled ``gains`` record of a :data:`LawGains` tuple (:func:`gains_record`): its fields, by name."""
+    return Gains(*gains)  # type: ignore[no-untyped-call]  # the schema's order on both sides (numerics.records.schema_record)
 
-    Args:
-        P: Barrier weights of ``V1 = ½ ξᵀ P ξ`` ``(m,)`` (``docs/derivation.md`` §4).
-        Kp: Fixed task damping ``(m, m)`` [N s/m], used if ``fixed_kp``.
-        fixed_kp: Use ``Kp``; else ``Kp = kp_rate · Mx(q)`` at each step.
-        kp_rate: Rate of the inertia-scaled ``Kp`` [1/s].
-        k1: Convergence rate of ξ (eq. 28) [1/s].
-        Kv: Posture stiffness ``(n, n)`` [N m/rad] (eq. 32).
-        Klam: Fixed null-space damping ``(r, r)``, used if ``fixed_klam``.
-        fixed_klam: Use ``Klam``; else ``Kλ = null_rate · Mλ(q)``.
-        null_rate: ``2 ζ ω`` of the default ``Kλ`` [1/s].
-        Gamma_inv: ``Γ⁻¹`` of the adaptive observer ``(n, n)`` (eq. 31).
-        observer: The observer's kind (:data:`nsppc.control.ppc.observers.ADAPTIVE`, ...).
-        observer_rate: The momentum observer's rate ``K_O`` [1/s].
-        limits: Torque limits ``(n,)`` [N m] (``inf`` for none).
-        rate_limits: Torque-rate limits ``(n,)`` [N m/s] (``inf`` for none).
-        threshold: σ_min(J) below which the inverses are damped (§8).
-        max_damping: The damping ``μ`` at σ_min = 0 (§8).
-        decay: The funnel's decay rate ``a`` (eq. 19) [1/s].
-        delta: The funnel's asymmetry δ (eq. 20).
-        limit_low: ``lower − q_d`` per joint [rad or m] (``-inf`` for none)
-            (:func:`nsppc.control.ppc.posture.limit_gains`).
-        limit_high: ``upper − q_d`` per joint [rad or m] (``inf`` for none).
-        limit_margin: The joint-limit potential's margin ``β`` per joint [rad or m].
-        limit_stiffness: Its stiffness ``k`` per joint [N m/rad or N/m] (0: no potential).
-        K_floor: The stiffness floor's share ``ΔK`` of the diagonal of ``Kv`` [N m/rad or N/m]
-            (:func:`nsppc.control.ppc.posture.posture_stiffness`).
-        D_floor: Joint damping of the floor's share [N m s/rad or N s/m].
-        max_floor_frequency: The fastest mode ``ω_max`` the floor may give the null space [rad/s]
-            (:func:`nsppc.control.ppc.posture.floor_scales`; ``inf``: no cap).
-        max_floor_rate: The fastest damping rate ``c_max`` of its damping [1/s].
-    """
-    gains = new(GAINS)
-    gains.P, gains.Kp, gains.fixed_kp, gains.kp_rate, gains.k1 = P, Kp, fixed_kp, kp_rate, k1
-    gains.Kv, gains.Klam, gains.fixed_klam, gains.null_rate = Kv, Klam, fixed_klam, null_rate
-    gains.Gamma_inv, gains.observer, gains.observer_rate = Gamma_inv, observer, observer_rate
-    gains.limits, gains.rate_limits, gains.threshold, gains.max_damping = limits, rate_limits, threshold, max_damping
-    gains.decay, gains.delta = decay, delta
-    gains.limit_low, gains.limit_high, gains.limit_margin, gains.limit_stiffness = (
-        limit_low, limit_high, limit_margin, limit_stiffness
-    )
-    gains.K_floor, gains.D_floor = K_floor, D_floor
-    gains.max_floor_frequency, gains.max_floor_rate = max_floor_frequency, max_floor_rate
-    return gains
+
+@kernel
+def new_outputs(out: Any) -> Any:
+    """The compiled ``out`` record of a :data:`LawOutputs` tuple (:func:`outputs_record`)."""
+    return Outputs(*out)  # type: ignore[no-untyped-call]
 
 
 @kernel
@@ -296,43 +327,6 @@ def new_state(
     state.Zt, state.follow, state.V_sigma = Zt, follow, V_sigma
     state.observer, state.tau_previous, state.widenings, state.segment = observer, tau_previous, 0.0, -1.0
     return state
-
-
-@kernel
-def new_outputs(
-    tau: FloatArray,
-    tau_null: FloatArray,
-    e: FloatArray,
-    rho: FloatArray,
-    lower: FloatArray,
-    upper: FloatArray,
-    xi: FloatArray,
-    z: FloatArray,
-    lam: FloatArray,
-    tau_hat: FloatArray,
-    task_force_hat: FloatArray,
-    margin: FloatArray,
-    inside: FloatArray,
-    V: FloatArray,
-    V_null: FloatArray,
-    sigma_min: FloatArray,
-    singular: FloatArray,
-    segment: FloatArray,
-    widenings: FloatArray,
-    saturated: FloatArray,
-) -> Any:
-    """The ``out`` record (call with keywords): views into the controller's torque and diagnostics vectors.
-
-    The vector entries are those of :class:`nsppc.control.ppc.PPCController`'s diagnostics; a scalar diagnostic
-    is a view of one entry.
-    """
-    out = new(OUTPUTS)
-    out.tau, out.tau_null = tau, tau_null
-    out.e, out.rho, out.lower, out.upper, out.xi, out.z = e, rho, lower, upper, xi, z
-    out.lam, out.tau_hat, out.task_force_hat = lam, tau_hat, task_force_hat
-    out.margin, out.inside, out.V, out.V_null, out.sigma_min = margin, inside, V, V_null, sigma_min
-    out.singular, out.segment, out.widenings, out.saturated = singular, segment, widenings, saturated
-    return out
 
 
 @kernel

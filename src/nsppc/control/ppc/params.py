@@ -8,7 +8,7 @@ of magnitude.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -89,6 +89,21 @@ def per_joint_limits(
     if rates is not None and np.size(rates) not in (1, n):
         raise ControllerError(f"torque_rate_limit must have 1 or {n} entries (one per joint), got {np.size(rates)}")
     return torque, np.broadcast_to(np.asarray(np.inf if rates is None else rates, dtype=float), (n,)).copy()
+
+
+def law_gain(default: float, unit: str) -> Any:
+    """A :class:`PPCParams` field that the control step reads as it is, a number > 0 in ``unit`` (e.g. ``"[1/s]"``).
+
+    Such a field is one of the step's ``gains`` (:data:`nsppc.control.ppc.law_data.GAINS`) under its own name and
+    is checked when the params are made: adding one to :class:`PPCParams` and reading it in the law as
+    ``gains.<name>`` is all a new gain of that kind needs.
+    """
+    return field(default=default, metadata={"law_gain_unit": unit})
+
+
+def law_gain_names() -> tuple[str, ...]:
+    """The :class:`PPCParams` fields made by :func:`law_gain`, in their order."""
+    return tuple(f.name for f in fields(PPCParams) if "law_gain_unit" in f.metadata)
 
 
 def _positive(value: float, name: str, unit: str) -> None:
@@ -187,11 +202,11 @@ class PPCParams:
 
     funnel: FunnelSpec = field(default_factory=FunnelSpec)
     orientation_rho_inf: float = 0.05
-    k1: float = 10.0
+    k1: float = law_gain(10.0, "[1/s]")
     barrier_weight: Gain | None = None
     barrier_frequency: float = 100.0
     kp: Gain | None = None
-    kp_rate: float = 20.0
+    kp_rate: float = law_gain(20.0, "[1/s]")
     observer: str = "momentum"
     gamma: Gain | None = None
     observer_rate: float = 1000.0
@@ -223,7 +238,9 @@ class PPCParams:
     retract_distance: float = 0.1
 
     def __post_init__(self) -> None:
-        _positive(self.k1, "k1", "[1/s]")
+        for gain in fields(self):
+            if "law_gain_unit" in gain.metadata:
+                _positive(getattr(self, gain.name), gain.name, gain.metadata["law_gain_unit"])
         _positive(self.max_barrier_step, "max_barrier_step", "[-]")
         if not (np.isfinite(self.widen_factor) and self.widen_factor >= 1.0):
             raise ControllerError(f"widen_factor must be >= 1, got {self.widen_factor}")
@@ -242,7 +259,6 @@ class PPCParams:
             for i, value in enumerate(array):
                 if not value > 0:  # inf: no limit on that joint
                     raise ControllerError(f"{name}[{i}] must be > 0 {unit} (inf for none), got {value}")
-        _positive(self.kp_rate, "kp_rate", "[1/s]")
         _positive(self.barrier_frequency, "barrier_frequency", "[rad/s]")
         _positive(self.observer_rate, "observer_rate", "[1/s]")
         _positive(self.momentum_gain, "momentum_gain", "[1/s]")
