@@ -54,10 +54,10 @@ def test_a_changed_estimate_moves_the_observers_momentum_not_its_residual(panda:
     estimator.reset(robot, v)
     estimator.theta[:, 0] = 0.4  # as a fit would have it
     before = momentum_residual(observer).copy()
-    p0 = observer.state[2].copy()
+    p0 = observer.state.p0.copy()
     estimator.step(robot, observer, v, 1e-3, AT_REST)
     np.testing.assert_allclose(robot.model.armature, 0.4)
-    np.testing.assert_allclose(observer.state[2] - p0, 0.4 * v)  # p(0) moved by ΔÂ q̇: p − p(0) unchanged
+    np.testing.assert_allclose(observer.state.p0 - p0, 0.4 * v)  # p(0) moved by ΔÂ q̇: p − p(0) unchanged
     np.testing.assert_array_equal(momentum_residual(observer), before)
     estimator.theta[:, 0] = [-1.0, 9.0, 0.1, 0.1, 0.1, 0.1, 0.1]
     estimator.step(robot, observer, v, 1e-3, AT_REST)

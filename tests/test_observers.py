@@ -27,7 +27,7 @@ def test_the_adaptive_law_is_an_euler_step_of_eq_31_and_can_be_taken_back() -> N
     state = observer.state
     J_sharp, z = rng.normal(size=(n, m)), rng.normal(size=m)
     before = rng.normal(size=n)
-    state[0] = before
+    state.tau_hat[:] = before
     unused = np.zeros(n)
     update_kernel(ADAPTIVE, state, Gamma_inv, 0.0, dt, J_sharp, z, unused, unused, unused)
     np.testing.assert_allclose(observer.estimate, before - dt * Gamma_inv @ J_sharp @ z, rtol=1e-13)  # eq. (31)
@@ -60,9 +60,10 @@ def test_the_momentum_residual_filters_a_constant_external_torque() -> None:
     # first order at K_O: after one time constant (200 steps) the error is about e^-1 of the start
     assert 0.3 < errors[200] / errors[0] < 0.45
     assert errors[-1] < 1e-3 * errors[0]
-    kept = observer.state.copy()
+    kept = [array.copy() for array in observer.state]
     undo_kernel(MOMENTUM, observer.state)  # the momentum observer integrates the applied torque: nothing to undo
-    np.testing.assert_array_equal(observer.state, kept)
+    for array, before_undo in zip(observer.state, kept, strict=True):
+        np.testing.assert_array_equal(array, before_undo)
 
 
 def test_no_observer_estimates_zero() -> None:

@@ -29,6 +29,7 @@ from numba import types
 from numba.experimental import structref
 
 from nsppc.control.ppc.law_work import WORK
+from nsppc.control.ppc.observers import OBSERVER_STATE_TYPE, new_observer_state
 from nsppc.control.ppc.params import PPCParams, law_gain_names
 from nsppc.errors import ControllerError
 from nsppc.numerics.linalg import kernel
@@ -220,7 +221,7 @@ if COMPILED:
     STATE = record_type(
         _StateType,
         t0=types.float64, rho0=vector, rho_inf=vector, sign=vector, clamp=types.boolean,
-        Zt=matrix, follow=types.boolean, V_sigma=matrix, observer=matrix, tau_previous=vector,
+        Zt=matrix, follow=types.boolean, V_sigma=matrix, observer=OBSERVER_STATE_TYPE, tau_previous=vector,
         widenings=types.float64, segment=types.float64,
     )  # fmt: skip
     REFERENCE = record_type(
@@ -303,7 +304,7 @@ def new_state(
     sign: FloatArray,
     Zt: FloatArray,
     V_sigma: FloatArray,
-    observer: FloatArray,
+    observer: Any,
     tau_previous: FloatArray,
     clamp: bool,
     follow: bool,
@@ -316,7 +317,8 @@ def new_state(
         sign: Its branch per row, ±1 ``(m,)``.
         Zt: The null-space basis as rows ``Zᵀ`` ``(r, n)``, the previous step's (read once ``follow`` is set).
         V_sigma: The right rotation of the previous ``σ_min(R)`` ``(m, m)`` (identity at reset).
-        observer: The observer's state rows (:mod:`nsppc.control.ppc.observers`).
+        observer: The observer's state (:data:`nsppc.control.ppc.observers.ObserverState`), compiled on its arrays
+            here.
         tau_previous: The torque applied since the previous step ``(n,)`` [N m].
         clamp: Clamp ξ just inside a bound when the error leaves the funnel (``funnel_recovery: clamp``); else the
             step returns without a torque and the controller widens the funnel (§11).
@@ -325,7 +327,8 @@ def new_state(
     state = new(STATE)
     state.t0, state.rho0, state.rho_inf, state.sign, state.clamp = 0.0, rho0, rho_inf, sign, clamp
     state.Zt, state.follow, state.V_sigma = Zt, follow, V_sigma
-    state.observer, state.tau_previous, state.widenings, state.segment = observer, tau_previous, 0.0, -1.0
+    state.observer = new_observer_state(observer)
+    state.tau_previous, state.widenings, state.segment = tau_previous, 0.0, -1.0
     return state
 
 

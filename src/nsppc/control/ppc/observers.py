@@ -4,8 +4,9 @@ Both estimate ``τ_d`` in the paper's convention ``M q̈ + C q̇ + g + τ_d = τ
 estimate's effect on the task, ``J M⁻¹ τ̂`` (eq. 26 corrected), so the null-space part of the disturbance is left
 to the null-space spring: the body stays compliant.
 
-Each observer keeps its state in one array (a row per quantity) that the control step advances with
-:func:`update_kernel` (:func:`nsppc.control.ppc.law.observe`); the classes own that state and the observer's gains.
+Each observer keeps its state in a record of named arrays (:data:`OBSERVER_STATE`) that the control step advances
+with :func:`update_kernel` (:func:`nsppc.control.ppc.law.observe`); the classes own that state and the observer's
+gains.
 """
 
 from __future__ import annotations
@@ -13,9 +14,12 @@ from __future__ import annotations
 from typing import Any, Literal, Protocol
 
 import numpy as np
+from numba import types
+from numba.experimental import structref
 
 from nsppc.model.robot import Terms
 from nsppc.numerics.linalg import inline_kernel, kernel
+from nsppc.numerics.records import COMPILED, Field, schema_record, tuple_record, vector
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 ObserverName = Literal["adaptive", "momentum", "none"]
@@ -37,8 +41,8 @@ class DisturbanceObserver(Protocol):
         """Which law :func:`update_kernel` applies: :data:`NONE`, :data:`ADAPTIVE` or :data:`MOMENTUM`."""
 
     @property
-    def state(self) -> FloatArray:
-        """The observer's state, a row per quantity ``(rows, n)``, updated in place by :func:`update_kernel`."""
+    def state(self) -> Any:
+        """The observer's state (:data:`ObserverState`), its arrays updated in place by :func:`update_kernel`."""
 
     @property
     def gain_matrix(self) -> FloatArray:
@@ -51,16 +55,47 @@ class DisturbanceObserver(Protocol):
 
 #: Observer kinds of :func:`update_kernel`.
 NONE, ADAPTIVE, MOMENTUM = 0, 1, 2
-# State rows: adaptive [τ̂, τ̂ before the last update, J# z of the last update (the update's own scratch, so that
-# the step allocates nothing)]; momentum [r, ∫(τ + Cᵀq̇ − g + r), p(0), Cᵀq̇ − g].
-_TAU_HAT, _BEFORE, _J_SHARP_Z = 0, 1, 2
-_RESIDUAL, _INTEGRAL, _P0, _DRIFT = 0, 1, 2, 3
+
+#: An observer's state, each ``(n,)``: the adaptive law's and the momentum observer's (an observer leaves the
+#: other's at zero).
+OBSERVER_STATE: dict[str, Field] = {
+    "tau_hat": Field(vector, "adaptive: the estimate τ̂ [N m]"),
+    "before": Field(vector, "adaptive: τ̂ before the last update, for the anti-windup's undo [N m]"),
+    "J_sharp_z": Field(vector, "adaptive: J# z of the last update (its scratch, so that the step allocates nothing)"),
+    "residual": Field(vector, "momentum: the residual r = −τ̂ [N m]"),
+    "integral": Field(vector, "momentum: ∫(τ + Cᵀq̇ − g + r) dt [N m s]"),
+    "p0": Field(vector, "momentum: the momentum p(0) it started from [N m s]"),
+    "drift": Field(vector, "momentum: Cᵀq̇ − g of the previous update [N m]"),
+}
+#: The state's Python form: a named tuple of :data:`OBSERVER_STATE`'s arrays (:func:`new_observer_state` hands the
+#: same arrays to compiled code).
+ObserverState = tuple_record("ObserverState", OBSERVER_STATE, __name__)
+
+if COMPILED:
+
+    @structref.register
+    class _ObserverStateType(types.StructRef):
+        pass
+
+    class _CompiledObserverState(structref.StructRefProxy):
+        """A compiled observer state (made by :func:`new_observer_state`)."""
+
+    OBSERVER_STATE_TYPE = schema_record(_ObserverStateType, _CompiledObserverState, OBSERVER_STATE)
+else:
+    OBSERVER_STATE_TYPE = None
+    _CompiledObserverState = ObserverState  # type: ignore[misc]  # uncompiled, the tuple is the record
+
+
+@kernel
+def new_observer_state(state: Any) -> Any:
+    """The compiled record of an :data:`ObserverState` tuple, on the same arrays (for the control step's state)."""
+    return _CompiledObserverState(*state)  # type: ignore[no-untyped-call]  # the schema's order on both sides
 
 
 @kernel
 def update_kernel(
     kind: int,
-    state: FloatArray,
+    state: Any,
     Gamma_inv: FloatArray,
     rate: float,
     dt: float,
@@ -74,7 +109,7 @@ def update_kernel(
 
     Args:
         kind: :data:`NONE`, :data:`ADAPTIVE` (eq. 31) or :data:`MOMENTUM`.
-        state: The observer's state rows, updated in place.
+        state: The observer's state (:data:`OBSERVER_STATE`), updated in place.
         Gamma_inv: ``Γ⁻¹`` ``(n, n)`` (adaptive).
         rate: ``K_O`` [1/s] (momentum).
         dt: Time since the previous update [s].
@@ -84,46 +119,49 @@ def update_kernel(
         drift: ``Cᵀq̇ − g`` of the current state ``(n,)`` [N m] (momentum).
         tau: Torque applied since the previous update ``(n,)`` [N m] (momentum).
     """
-    n = state.shape[1]
     if kind == ADAPTIVE:
         # dτ̂/dt = −Γ⁻¹ J# z (eq. 31), explicit Euler
-        Jz = state[_J_SHARP_Z]
+        tau_hat, before, Jz = state.tau_hat, state.before, state.J_sharp_z
+        n = tau_hat.shape[0]
         for i in range(n):
             Jz[i] = 0.0
             for a in range(z.shape[0]):
                 Jz[i] += Jsharp[i, a] * z[a]
         for i in range(n):
-            state[_BEFORE, i] = state[_TAU_HAT, i]
+            before[i] = tau_hat[i]
         for i in range(n):
             s = 0.0
             for j in range(n):
                 s += Gamma_inv[i, j] * Jz[j]
-            state[_TAU_HAT, i] -= dt * s
+            tau_hat[i] -= dt * s
     elif kind == MOMENTUM:
-        for i in range(n):
-            state[_INTEGRAL, i] += dt * (tau[i] + state[_DRIFT, i] + state[_RESIDUAL, i])
-            state[_RESIDUAL, i] = rate * (momentum[i] - state[_P0, i] - state[_INTEGRAL, i])
-            state[_DRIFT, i] = drift[i]
+        residual, integral, p0, previous_drift = state.residual, state.integral, state.p0, state.drift
+        for i in range(residual.shape[0]):
+            integral[i] += dt * (tau[i] + previous_drift[i] + residual[i])
+            residual[i] = rate * (momentum[i] - p0[i] - integral[i])
+            previous_drift[i] = drift[i]
 
 
 @kernel
-def estimate_kernel(kind: int, state: FloatArray, out: FloatArray) -> None:
+def estimate_kernel(kind: int, state: Any, out: FloatArray) -> None:
     """The estimate ``τ̂_d`` [N m] of an observer's ``state`` into ``out``."""
+    tau_hat, residual = state.tau_hat, state.residual
     for i in range(out.shape[0]):
         if kind == ADAPTIVE:
-            out[i] = state[_TAU_HAT, i]
+            out[i] = tau_hat[i]
         elif kind == MOMENTUM:
-            out[i] = -state[_RESIDUAL, i]
+            out[i] = -residual[i]
         else:
             out[i] = 0.0
 
 
 @inline_kernel
-def undo_kernel(kind: int, state: FloatArray) -> None:
+def undo_kernel(kind: int, state: Any) -> None:
     """Take the last update back (adaptive only: the momentum residual integrates the torque applied)."""
     if kind == ADAPTIVE:
-        for i in range(state.shape[1]):
-            state[_TAU_HAT, i] = state[_BEFORE, i]
+        tau_hat, before = state.tau_hat, state.before
+        for i in range(tau_hat.shape[0]):
+            tau_hat[i] = before[i]
 
 
 class _Observer:
@@ -131,14 +169,14 @@ class _Observer:
 
     kind = NONE
 
-    def __init__(self, n: int, rows: int, Gamma_inv: FloatArray | None = None, rate: float = 0.0) -> None:
-        self._state = np.zeros((rows, n))
+    def __init__(self, n: int, Gamma_inv: FloatArray | None = None, rate: float = 0.0) -> None:
+        self._state = ObserverState(**{name: np.zeros(n) for name in OBSERVER_STATE})
         self._gain_matrix = np.zeros((n, n)) if Gamma_inv is None else np.ascontiguousarray(Gamma_inv, dtype=float)
         self._rate = float(rate)
 
     @property
-    def state(self) -> FloatArray:
-        """The state rows (see :data:`ADAPTIVE`, :data:`MOMENTUM`)."""
+    def state(self) -> Any:
+        """The state (:data:`ObserverState`)."""
         return self._state
 
     @property
@@ -154,8 +192,8 @@ class _Observer:
     @property
     def estimate(self) -> FloatArray:
         """``τ̂_d`` [N m] (a new array)."""
-        out = np.empty(self._state.shape[1])
-        estimate_kernel(self.kind, self._state, out)
+        out = np.empty(self._state.residual.shape[0])
+        estimate_kernel(self.kind, new_observer_state(self._state), out)
         return out
 
 
@@ -165,7 +203,7 @@ class NoObserver(_Observer):
     kind = NONE
 
     def __init__(self, n: int) -> None:
-        super().__init__(n, rows=1)
+        super().__init__(n)
 
     def reset(self, terms: Terms) -> None:
         """Nothing to reset."""
@@ -189,7 +227,7 @@ class AdaptiveObserver(_Observer):
     kind = ADAPTIVE
 
     def __init__(self, Gamma_inv: FloatArray) -> None:
-        super().__init__(Gamma_inv.shape[0], rows=3, Gamma_inv=Gamma_inv)
+        super().__init__(Gamma_inv.shape[0], Gamma_inv=Gamma_inv)
 
     @property
     def Gamma_inv(self) -> FloatArray:
@@ -198,7 +236,8 @@ class AdaptiveObserver(_Observer):
 
     def reset(self, terms: Terms) -> None:
         """Zero the estimate."""
-        self._state[:] = 0.0
+        for array in self._state:
+            array[:] = 0.0
 
 
 class MomentumObserver(_Observer):
@@ -218,14 +257,15 @@ class MomentumObserver(_Observer):
     kind = MOMENTUM
 
     def __init__(self, gain: float, n: int) -> None:
-        super().__init__(n, rows=4, rate=gain)
+        super().__init__(n, rate=gain)
         self.gain = gain
 
     def reset(self, terms: Terms) -> None:
         """Start from the momentum of the measured state with a zero residual."""
-        self._state[:] = 0.0
-        self._state[_P0] = terms.M @ terms.v
-        self._state[_DRIFT] = terms.C.T @ terms.v - terms.g
+        for array in self._state:
+            array[:] = 0.0
+        self._state.p0[:] = terms.M @ terms.v
+        self._state.drift[:] = terms.C.T @ terms.v - terms.g
 
 
 def make_observer(kind: str, n: int, momentum_gain: float, Gamma_inv: FloatArray | None) -> DisturbanceObserver:
@@ -244,10 +284,10 @@ def momentum_reference(observer: DisturbanceObserver) -> FloatArray:
     ``p(0)`` moves by as much.
     """
     assert observer.kind == MOMENTUM
-    return observer.state[_P0]
+    return observer.state.p0
 
 
 def momentum_residual(observer: DisturbanceObserver) -> FloatArray:
     """The momentum observer's residual ``r = −τ̂_d`` after its last update ``(n,)`` [N m] (a view)."""
     assert observer.kind == MOMENTUM
-    return observer.state[_RESIDUAL]
+    return observer.state.residual
