@@ -94,7 +94,7 @@ def per_joint_limits(
 def law_gain(default: float, unit: str) -> Any:
     """A :class:`PPCParams` field that the control step reads as it is, a number > 0 in ``unit`` (e.g. ``"[1/s]"``).
 
-    Such a field is one of the step's ``gains`` (:data:`nsppc.control.ppc.law_data.GAINS`) under its own name and
+    Such a field is one of the step's ``gains`` (:data:`nsppc.control.ppc.law_data.GAINS_SCHEMA`) under its own name and
     is checked when the params are made: adding one to :class:`PPCParams` and reading it in the law as
     ``gains.<name>`` is all a new gain of that kind needs.
     """
