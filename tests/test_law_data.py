@@ -99,3 +99,10 @@ def _example(field: Field) -> object:
     if isinstance(kind, types.Array):
         return np.zeros((2,) * kind.ndim)
     return {types.boolean: True, types.int64: 1, types.float64: 1.0}[kind]
+
+
+def test_a_schema_field_of_a_type_the_records_do_not_convert_is_refused() -> None:
+    from nsppc.numerics.records import any_vector, tuple_value
+
+    with pytest.raises(TypeError, match="not supported"):
+        tuple_value(Field(any_vector, "a view of any layout"), np.zeros(3))

@@ -61,8 +61,8 @@ class Field:
     """One field of a record's schema.
 
     Attributes:
-        type: Its Numba type (:data:`vector`, :data:`matrix`, ``types.float64``, ``types.int64``,
-            ``types.boolean``).
+        type: Its Numba type: :data:`vector`, :data:`matrix`, ``types.float64``, ``types.int64`` or
+            ``types.boolean`` (what :func:`tuple_value` converts to).
         doc: What it holds, with its shape and unit.
     """
 
@@ -102,16 +102,14 @@ def schema_record(type_class: type, proxy: type, schema: Mapping[str, Field]) ->
 def tuple_value(field: Field, value: Any) -> Any:
     """``value`` as the field's type asks, so that every record of a schema has the same Numba type.
 
-    An array already of float64 and the field's layout is kept, not copied: the record holds the caller's array.
+    An array already of float64 and in C order is kept, not copied: the record holds the caller's array.
 
     Raises:
         TypeError: A field type this schema language does not have.
     """
     kind = field.type
-    if isinstance(kind, types.Array):
-        if kind.layout == "C":
-            return np.ascontiguousarray(value, dtype=np.float64)
-        return np.asarray(value, dtype=np.float64)
+    if kind in (vector, matrix):
+        return np.ascontiguousarray(value, dtype=np.float64)
     if kind == types.boolean:
         return bool(value)
     if kind == types.int64:

@@ -89,6 +89,7 @@ def diagnostics_layout(n: int, m: int) -> dict[str, tuple[int, int]]:
         start += max(size, 1)
     return layout
 
+
 #: The ``gains`` the controller works out at reset from the params and the robot (name → type and meaning). The
 #: record's other fields are :func:`nsppc.control.ppc.params.law_gain` fields of the params, each a float.
 RESET_GAINS: dict[str, Field] = {
